@@ -15,3 +15,10 @@ def shared_parts() -> Path:
     if not PARTS.is_dir():
         pytest.skip("../shared/parts is not here")
     return PARTS
+
+
+def pytest_terminal_summary(terminalreporter):
+    # the fuzz targets' counts of inputs tried and outcomes (tests/fuzzkit.py)
+    fuzzkit = sys.modules.get("fuzzkit")
+    if fuzzkit is not None:
+        fuzzkit.print_stats(terminalreporter.write_line)

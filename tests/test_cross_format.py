@@ -85,11 +85,18 @@ def test_same_candidates(parts):
 
 
 def test_same_selection(parts):
-    chosen = {}
+    chosen, scores = {}, {}
     for fmt, p in parts.items():
         pl = plan(p, gripper=GRIPPER, rest_on="-z")
         assert pl.selection.status == "ok", (fmt, pl.selection.reasons)
         c = pl.candidate(pl.selection.grip)
         pose = pl.grips[c.id - 1].poses[pl.selection.grip_pose]
-        chosen[fmt] = (signature(c), tuple(np.round(pose.gripper2world[:3, 3], 1)), tuple(np.round(pose.approach_world, 3)))
+        # two approaches mirror each other about the bracket's middle plane and tie: the
+        # formats number their faces differently, so either may come first; compare
+        # what does not depend on that choice
+        chosen[fmt] = (signature(c), round(pose.gripper2world[2, 3], 1), round(abs(pose.gripper2world[0, 3]), 1),
+                       round(float(pose.approach_world[2]), 3))
+        scores[fmt] = pl.grip_scores[c.id].value
     assert chosen["flat"] == chosen["step"] == chosen["stl"]
+    # the hole is sampled differently (flat: 3° chords; STEP, STL: the mesh deflection)
+    assert scores["flat"] == pytest.approx(scores["step"], abs=0.05) and scores["stl"] == pytest.approx(scores["step"], abs=0.05)

@@ -112,3 +112,18 @@ def test_setup_device_path_relative_to_setup(tmp_path):
     (tmp_path / "my-gripper.toml").write_text(builtin_text("cdws-gripper").replace('name = "cdws-gripper"', 'name = "mine"'))
     p = write(tmp_path, 'gripper = "my-gripper.toml"\n', "cell.toml")
     assert load_setup(p).gripper.name == "mine"
+
+
+def test_setup_device_errors_name_the_setup_file(tmp_path):
+    # found by fuzzing: the device error did not say which setup file named the device
+    p = write(tmp_path, 'gripper = "0"\nvise = "cdws-vise"\n', "cell.toml")
+    with pytest.raises(DeviceError, match=r"cell\.toml: field gripper: no device '0': not a built-in"):
+        load_setup(p)
+    p = write(tmp_path, 'gripper = "cdws-gripper"\nvise = "cdws-gripper"\n', "cell2.toml")
+    with pytest.raises(DeviceError, match=r"cell2\.toml: field vise: device cdws-gripper is a gripper, not a vise"):
+        load_setup(p)
+    # an empty name opened the setup's folder ("Is a directory")
+    p = write(tmp_path, 'gripper = ""\n', "cell3.toml")
+    with pytest.raises(DeviceError, match=r"cell3\.toml: field gripper: expected a built-in device name \(.*\) or a device file, "
+                                          r"found an empty name"):
+        load_setup(p)

@@ -344,3 +344,21 @@ def test_generated_box_is_a_box():
     assert part.volume == pytest.approx(6000)
     np.testing.assert_allclose(part.centroid, [15, 10, 5])
     assert part.label_counts == {"x-y": 2, "y-z": 2, "z-x": 2, "oblique": 0}
+
+
+def test_huge_normals_and_axes_are_directions(tmp_path):
+    # found by fuzzing: a normal of 1e308, 0, 0 has a norm that overflows to inf, and
+    # dividing by it gave the zero vector (a ValueError deep in plane_face)
+    text = mutate("S1;  PLANE;  1.0,  0,  0;  5.0 .", "S1;  PLANE;  2e300,  0,  0;  1e301 .")  # x = 5, scaled
+    part = read_text(tmp_path, text)
+    np.testing.assert_allclose(part.face("f1").normal, [1, 0, 0])
+    assert part.face("f1").offset == pytest.approx(127.0)
+    assert part.volume == pytest.approx(127.0**3)
+    text = mutate("S1;  PLANE;  1.0,  0,  0;  5.0 .", "S1;  PLANE;  1e308,  1e308,  0;  5.0 .")  # x + y = ~0
+    with pytest.raises(ReadError, match=r"part\.flat:\d+: face f1: point P\d of loop1 is [\d.]+ in off its plane S1"):
+        read_text(tmp_path, text)
+    bar = prism([(0, 0), (30, 0), (30, 20), (0, 20)], 10, holes=[(15, 10, 4)]).replace("0.0, 1.0, 0.0; 4", "0.0, 1e308, 0.0; 4")
+    assert "1e308" in bar
+    part = parse_flat(bar, units="mm")
+    hole = next(f for f in part.faces if f.kind == "cylinder")
+    np.testing.assert_allclose(np.abs(hole.axis), [0, 1, 0])

@@ -615,3 +615,33 @@ def test_mesh_reader_loads_only_when_used():
     code = "import sys, gripselect.readers; assert 'trimesh' not in sys.modules and 'gripselect.readers.mesh' not in sys.modules"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("value", [1e300, -1e10, 3.4e38])
+def test_coordinates_out_of_range_are_refused(tmp_path, value):
+    # found by fuzzing: a vertex at 1e300 overflowed the closing check (OverflowError)
+    # and the k-d tree that merges cracks (ValueError)
+    mesh = trimesh.creation.box([30, 20, 10])
+    V = np.array(mesh.vertices)
+    V[0, 2] = value
+    path = tmp_path / "far.obj"
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in V.tolist()) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
+    with pytest.raises(ReadError, match=r"far\.obj: expected vertex coordinates within ±1e\+09 mm, found 1 vertices out of range "
+                                        r"\(the first is vertex 0: "):
+        read_part(path)
+    with pytest.raises(ReadError, match=r"expected vertex coordinates within ±1e\+09 mm"):
+        part_from_mesh(V, mesh.faces, name="t", source="<test>", format="stl", units="mm")
+    # in inches, 1e8 in is 2.54e9 mm: out of range too
+    V[0, 2] = 1e8
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in V.tolist()) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
+    with pytest.raises(ReadError, match=r"out of range"):
+        read_part(path, units="in")
+
+
+def test_a_vertex_line_short_of_a_coordinate(tmp_path):
+    # found by fuzzing: trimesh takes an OBJ's columns from its first vertex line, so one
+    # short line gave every vertex two coordinates (an AxisError in the cleaning)
+    path = Path(__file__).parent / "fuzz_corpus" / "mesh" / "first-vertex-short.obj"
+    with pytest.raises(ReadError, match=r"first-vertex-short\.obj: expected a Wavefront OBJ mesh with 3 coordinates per vertex "
+                                        r"and 3 vertices per triangle, found vertices of shape \(8, 2\)"):
+        read_part(path)

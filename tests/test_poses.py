@@ -254,3 +254,41 @@ def test_best_first_posing_selects_what_posing_everything_selects(name, text, de
             full = every.grips[ev.candidate - 1]
             if full.practical:
                 assert every.grip_scores[ev.candidate].value <= every.grip_scores[a.grip].value + 1e-6
+
+
+def test_pad_exactly_as_wide_as_the_face_does_not_depend_on_the_frame():
+    # found by the rigid-motion property test: the 20 mm pad on a 20 mm wide face (a
+    # 30 × 20 × 25 box, grasped across x from above) eroded the overlap to a zero-width
+    # set, empty or not by float noise; in some frames the search fell back to the
+    # overhang grid (pad centre 0.65 mm higher, a lower score)
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.random(random_state=5).as_matrix()
+    T = np.array([-27.90126631, -219.57498165, -58.13220813])
+    plain = plan(part_of(box(30, 20, 25)), gripper=GRIPPER, rest_on="f1")
+    moved = plan(part_of(box(30, 20, 25, rotation=R, translation=T)), gripper=GRIPPER, rest_on="f1")
+    a, b = by_faces(plain, "f2", "f4"), by_faces(moved, "f2", "f4")
+    pa, pb = grip_of(plain, a).poses[0], grip_of(moved, b).poses[0]
+    # from above, the pad centre as low as the table allows: 2 mm clearance + 2 mm tip margin + 10 mm
+    np.testing.assert_allclose(pa.gripper2part[:3, 3], [15, 10, 14], atol=1e-6)
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = R, T
+    np.testing.assert_allclose(M @ pa.gripper2part, pb.gripper2part, atol=1e-4)
+    assert plain.grip_scores[a.id].value == pytest.approx(moved.grip_scores[b.id].value, rel=1e-6)
+
+
+def test_big_parts_leave_out_pairs_no_device_can_open_to():
+    from test_extract import staircase
+
+    # 300 steps (602 faces, over LARGE_PART_FACES): tops pair with the bottom at widths
+    # 1…300 mm; the test gripper opens to 85 mm, so 215 of those pairs are left out,
+    # and the note says so
+    part = part_of(prism(staircase(300), 10.0))
+    p = plan(part, gripper=GRIPPER, rest_on="-z", posing="best")
+    widths = [c.width for c in p.candidates]
+    assert max(widths) <= GRIPPER.max_opening + 0.01
+    assert any("pairs wider than the devices open (over 85 mm) were left out" in n for n in p.notes)
+    # the risers pair with the back face at 2…600 mm, the tops at 1…300 mm: 42 + 85 kept, and the caps (10 mm)
+    assert len(p.candidates) == 42 + 85 + 1
+    # (at 2.4 kg of aluminium the staircase is over the test gripper's 2 kg payload)
+    assert p.selection.status == "no_grip" and "overload" in p.selection.reasons[-1]

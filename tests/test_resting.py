@@ -105,3 +105,14 @@ def test_default_scorer_on_the_cube_trial_explains_itself():
     assert grip["grip"]["details"]["ferrari_canny_epsilon"] > 0
     # the impossible grip says why it scores nothing
     assert doc["candidates"][0]["score_breakdown"]["reason"] == "no feasible pose"
+
+
+def test_rest_on_an_entity_whose_faces_face_every_way_is_an_error():
+    # found by fuzzing: the shell s1 holds all six faces, whose normals sum to zero
+    # (this was a ValueError from normalising the zero vector)
+    from gripselect.errors import SetupError
+
+    with pytest.raises(SetupError, match=r"--rest-on s1: its faces are not coplanar-facing; name one face"):
+        plan(CUBE, gripper=GRIPPER, rest_on="s1")
+    with pytest.raises(SetupError, match=r"--rest-on e1: its faces are not coplanar-facing"):
+        plan(CUBE, gripper=GRIPPER, rest_on="e1")  # an edge's two faces, at 90°

@@ -641,3 +641,68 @@ def test_corpus_traps(corpus):
     else:
         assert any("only tessellated geometry" in w for w in tess.warnings)
         assert tess.volume > 0
+
+
+# -- found by fuzzing (tests/fuzz_corpus/) ------------------------------------------------------------
+
+CORPUS = Path(__file__).parent / "fuzz_corpus"
+
+
+def test_step_reference_to_an_entity_of_the_wrong_type(tmp_path):
+    # a LINE whose point is #1 (an APPLICATION_PROTOCOL_DEFINITION): ReadFile says nothing,
+    # TransferRoots crashed the process (SIGSEGV); OCCT's model check flags it, so the file
+    # is read in the isolated child and the crash is a ReadError
+    text = write_step(BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1)), 8, 30).Shape(),
+                      tmp_path / "shaft.step").read_text()
+    bad, n = re.subn(r"(#\d+ = LINE\('',)#\d+,", r"\1#1,", text, count=1)
+    assert n == 1
+    (tmp_path / "bad.step").write_text(bad)
+    with pytest.raises(ReadError, match=r"bad\.step: the file is corrupted: OCCT found errors in it \(OCCT: entity \d+ "
+                                        r"\(StepGeom_Line\): Parameter n0\.2 \(pnt\) : Entity has illegal type\)"):
+        read_part(tmp_path / "bad.step")
+    assert not step_reader._model_fails(_parsed_step(tmp_path / "shaft.step"))  # the clean file is not suspect
+
+
+def _parsed_step(path):
+    from OCP.STEPControl import STEPControl_Reader
+
+    reader = STEPControl_Reader()
+    with step_reader._captured_messages():
+        assert reader.ReadFile(str(path)) == IFSelect_RetDone
+    return reader
+
+
+def test_brep_token_that_is_not_a_number(tmp_path):
+    lines = write_brep(profile_xz(L_PROFILE, 30), tmp_path / "l.brep").read_text().splitlines()
+    at = lines.index(next(ln for ln in lines if ln.startswith("Curves "))) + 1
+    tokens = lines[at].split()
+    tokens[2] = "Ve1"
+    lines[at] = " ".join(tokens)
+    (tmp_path / "bad.brep").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ReadError, match=rf"bad\.brep:{at + 1}: the BREP data holds 'Ve1' where a number or a shape record "
+                                        r"should be: the file is damaged"):
+        read_part(tmp_path / "bad.brep")
+
+
+def test_brep_that_crashes_occt_after_parsing_is_a_read_error():
+    # an edge without its 3-D curve: parsed without a word, then BRepCheck crashed (SIGSEGV)
+    with pytest.raises(ReadError, match=r"edge-without-curve\.brep: OCCT crashed \(SIGSEGV\) reading the file: it is damaged"):
+        read_part(CORPUS / "brep" / "edge-without-curve.brep")
+
+
+def test_brep_that_hangs_occt_s_parser_is_a_read_error(monkeypatch):
+    # a vertex record missing its tolerance line: OCCT's parser loops forever
+    monkeypatch.setattr(step_reader, "PARSE_TIMEOUT_S", 2.0)
+    with pytest.raises(ReadError, match=r"vertex-missing-its-tolerance\.brep: OCCT's parser did not finish in 2[.0-9]* s \(it loops forever"):
+        read_part(CORPUS / "brep" / "vertex-missing-its-tolerance.brep")
+
+
+def test_forked_read_after_parallel_meshing(tmp_path, monkeypatch):
+    # the forked child once waited forever on OCCT's thread pool, made by an earlier
+    # (parallel) meshing in this process: the child meshes on one thread
+    read_part(write_step(box(40, 30, 20), tmp_path / "b.step"))
+    monkeypatch.setattr(step_reader, "FORKED_TIMEOUT_S", 60.0)
+    part = read_part(write_brep(plate_with_holes(), tmp_path / "plate.brep"))
+    assert part.kind_counts["cylinder"] == 2
+    part = read_part(write_iges(box(40, 30, 20), tmp_path / "b.igs"))
+    assert part.counts["faces"] == 6

@@ -390,6 +390,8 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
     """Load a device by built-in name or file path (relative to ``base`` if given)."""
     spec_s = str(spec)
     builtins = builtin_devices()
+    if not spec_s.strip():
+        raise DeviceError(f"expected a built-in device name ({', '.join(builtins)}) or a device file, found an empty name")
     if spec_s in builtins:
         path = builtins[spec_s]
     else:
@@ -477,6 +479,17 @@ _SETUP_KEYS = {"gripper", "vise", "part.rest_on", "part.expose", "part.yaw", "pa
                "part.density", "task.acceleration", "task.expose"}
 
 
+def _setup_device(f: _Fields, key: str, loader, p: Path):
+    """The setup's gripper or vise (None when not given); its errors say which setup file named it."""
+    if f.get(key) is None:
+        return None
+    spec = f.text(key)
+    try:
+        return loader(spec, base=p.parent)
+    except DeviceError as exc:
+        raise DeviceError(f"{f.where(key)}: {exc}") from None
+
+
 def load_setup(path: str | Path) -> Setup:
     """Load a setup (cell) file: gripper, vise, the part's pose and the exposed entities."""
     p = Path(path)
@@ -486,8 +499,8 @@ def load_setup(path: str | Path) -> Setup:
     src = str(p)
     f = _Fields(data, src)
     f.check_unknown(_SETUP_KEYS)
-    gripper = load_gripper(f.text("gripper"), base=p.parent) if f.get("gripper") is not None else None
-    vise = load_vise(f.text("vise"), base=p.parent) if f.get("vise") is not None else None
+    gripper = _setup_device(f, "gripper", load_gripper, p)
+    vise = _setup_device(f, "vise", load_vise, p)
     if gripper is None and vise is None:
         raise DeviceError(f"{src}: a setup needs a gripper, a vise or both (fields gripper, vise)")
     rest = f.get("part.rest_on")

@@ -94,23 +94,30 @@ class Candidate:
 
 
 def extract(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES, *, kinds: Iterable[str] = ("planar",),
-            stats: dict | None = None) -> list[Candidate]:
+            stats: dict | None = None, max_width: float | None = None) -> list[Candidate]:
     """Every candidate of the requested kinds on ``part``, numbered in the thesis' order.
 
-    stats : if given, filled with ``planar_faces``, ``meetings`` (direction cells met)
-        and ``pairs_tested`` (face pairs whose projections' boxes touch, the pairs
-        actually compared) — for checking that no all-pairs loop runs.
+    stats : if given, filled with ``planar_faces``, ``meetings`` (direction cells met),
+        ``pairs_tested`` (face pairs whose projections' boxes touch, the pairs
+        actually compared) and ``too_wide`` (pairs left out by ``max_width``).
+    max_width : leave out pairs wider than this (mm): no device could close on them.
+        On big parts the pairs across many features outnumber the useful ones.
     """
     kinds = tuple(kinds)
     found: list[dict] = []
     stats = stats if stats is not None else {}
+    stats["too_wide"] = 0
     if "planar" in kinds:
-        found.extend(_planar_pairs(part, tolerances, stats))
+        found.extend(_planar_pairs(part, tolerances, stats, max_width))
     extra = [k for k in kinds if k != "planar"]
     if extra:
         from . import contacts
 
-        found.extend(contacts.curved_pairs(part, tolerances, extra))
+        curved = contacts.curved_pairs(part, tolerances, extra)
+        if max_width is not None:
+            stats["too_wide"] += sum(1 for c in curved if c["width"] > max_width + tolerances.linear_mm)
+            curved = [c for c in curved if c["width"] <= max_width + tolerances.linear_mm]
+        found.extend(curved)
     found.sort(key=lambda c: (c["face_indices"][0], c["face_indices"][1], c.pop("order", 0)))
     return [Candidate(id=i + 1, **c) for i, c in enumerate(found)]
 
@@ -118,7 +125,7 @@ def extract(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES, *, kinds: I
 # -- planar pairs -----------------------------------------------------------------------------
 
 
-def _planar_pairs(part: Part, tol: Tolerances, stats: dict) -> list[dict]:
+def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | None = None) -> list[dict]:
     """Planar candidates, found per direction cell rather than over all pairs.
 
     Unit normals are hashed into a grid of cubes with side = the chord of the angular
@@ -153,7 +160,7 @@ def _planar_pairs(part: Part, tol: Tolerances, stats: dict) -> list[dict]:
     for ka, kb in meetings:
         ga, gb = cells[ka], cells[kb]
         direction = _mean_direction(normals[ga])
-        out.extend(_meet(part, faces, ga, gb, direction, tol, ray, stats))
+        out.extend(_meet(part, faces, ga, gb, direction, tol, ray, stats, max_width))
     return out
 
 
@@ -164,7 +171,7 @@ def _mean_direction(normals: np.ndarray) -> np.ndarray:
 
 
 def _meet(part: Part, faces: Sequence[Face], ga: np.ndarray, gb: np.ndarray, direction: np.ndarray, tol: Tolerances, ray,
-          stats: dict) -> list[dict]:
+          stats: dict, max_width: float | None = None) -> list[dict]:
     """All planar candidates between a group facing +direction and one facing -direction.
 
     Faces are projected once; the STR-tree query, the fill rays and the transforms are
@@ -195,6 +202,9 @@ def _meet(part: Part, faces: Sequence[Face], ga: np.ndarray, gb: np.ndarray, dir
         width = s_first - float(second.centroid @ axis)
         if width <= tol.linear_mm:
             continue  # not on each other's material side (a slot's walls)
+        if max_width is not None and width > max_width + tol.linear_mm:
+            stats["too_wide"] += 1
+            continue
         # snap-rounded overlay: GEOS can lose an overlap between polygons whose
         # vertices differ by 1e-15 (measured: a∩b empty while b∩a is whole)
         inter = _polygonal(pa.intersection(pb, grid_size=tol.linear_mm * 1e-3))

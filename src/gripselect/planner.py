@@ -31,6 +31,10 @@ __all__ = ["Plan", "plan", "plan_all", "STAGES"]
 
 STAGES = ("read", "faces", "extract", "filter", "score", "select")
 POSING = ("auto", "all", "best")
+#: above this many planar faces, pairs wider than the widest device opening are left
+#: out of the candidates (and counted in a note): on big parts the pairs across many
+#: features outnumber the useful ones
+LARGE_PART_FACES = 500
 #: with posing="auto", every candidate is posed when at most this many evaluations
 #: (grips + clamps) pass the coarse filters
 AUTO_POSE_ALL = 60
@@ -166,6 +170,7 @@ def plan(
     stable=None,
     material: str | None = None,
     density: float | None = None,
+    limits=None,
     posing: str = "auto",
 ) -> Plan:
     """Plan the grip and the clamp for a part.
@@ -187,6 +192,8 @@ def plan(
     material, density : the part's material (a name in
         :data:`gripselect.devices.MATERIALS`) or density (kg/m³) for its mass; default
         from the setup, else aluminium.
+    limits : a :class:`gripselect.limits.Limits` for reading ``part`` from a file (largest
+        file, most faces); None: the environment's or the defaults.
     posing : ``all`` poses every candidate that passes the coarse filters (every
         candidate then lists its feasible poses and failures); ``best`` poses best
         first and stops once no unposed candidate could beat the selection (the same
@@ -225,7 +232,7 @@ def plan(
         from .readers import read_part
 
         t0 = time.perf_counter()
-        part = read_part(part, units=units, solid=solid, tolerances=tolerances)
+        part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
         total = time.perf_counter() - t0
         inner = dict(part.meta.get("timings", {}))
         timings["read"] = inner.get("read", total - inner.get("faces", 0.0))
@@ -254,16 +261,23 @@ def plan(
         part.resolve(entity)  # raises a clear error for unknown names
 
     t0 = time.perf_counter()
-    candidates = tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS))
+    max_width = None
+    if len(part.planar_faces) > LARGE_PART_FACES:
+        max_width = max(d.max_opening for d in (g, v) if d is not None)
+    stats: dict = {}
+    candidates = tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width))
+    if stats.get("too_wide"):
+        notes.append(f"{len(part.planar_faces)} planar faces: the {stats['too_wide']} pairs wider than the devices open "
+                     f"(over {max_width:g} mm) were left out of the candidates")
     timings["extract"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     scene = ray = None
     if geometry and candidates:
         from .collision import Scene
-        from .raycast import RayCaster
+        from .raycast import ray_caster
 
-        scene, ray = Scene(part), RayCaster(part)
+        scene, ray = Scene(part), ray_caster(part)
     if geometry and placement is None and g is not None:
         notes.append("no --rest-on given: grasp poses are not checked against the table")
     by_id = {c.id: c for c in candidates}
@@ -350,7 +364,8 @@ def plan_all(part: Part | str | Path, **kwargs) -> list[Plan]:
     kwargs.pop("rest_on", None)
     tolerances = kwargs.get("tolerances", DEFAULT_TOLERANCES)
     if not isinstance(part, Part):
-        part = read_part(part, units=kwargs.pop("units", None), solid=kwargs.pop("solid", None), tolerances=tolerances)
+        part = read_part(part, units=kwargs.pop("units", None), solid=kwargs.pop("solid", None), tolerances=tolerances,
+                         limits=kwargs.pop("limits", None))
     else:
-        kwargs.pop("units", None), kwargs.pop("solid", None)
+        kwargs.pop("units", None), kwargs.pop("solid", None), kwargs.pop("limits", None)
     return [plan(part, rest_on="all", stable=sp, **kwargs) for sp in stable_poses(part, tolerances)]

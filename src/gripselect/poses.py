@@ -333,7 +333,7 @@ def grasp_poses(
             halfplane = _halfplane(slope, options.table_clearance - low, bound)
             line = (slope, options.table_clearance - low)
         p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, line, halfplane,
-                       exact=any(lines))
+                       exact=any(lines), slack=tolerances.linear_mm)
         if p is None:
             trials.append(PoseTrial(label, (("collision_table", "no pad position touches the faces with the fingertips above the table"),)))
             continue
@@ -504,7 +504,8 @@ def _satisfies(p: np.ndarray, line) -> bool:
     return line is None or float(line[0] @ p) >= line[1] - 1e-9
 
 
-def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper: Gripper, line, halfplane, exact=False):
+def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper: Gripper, line, halfplane, exact=False,
+               slack: float = 0.0):
     """The pad centre (contact x, z) for one approach, or None if no position touches
     the faces above the table.
 
@@ -514,15 +515,23 @@ def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper
     2. Else, still if pad-sized, the exact set of full-contact positions (the overlap
        eroded by the pad, cut by the table half-plane): its point nearest the target.
     3. Else the pad overhangs: the best covering position (see _best_overhang).
+
+    ``slack`` (mm, the linear tolerance): an overlap as wide as the pad within ``slack``
+    (round design numbers: a 20 mm pad on a 20 mm face) goes to step 3 when the pad
+    does not fit at the target (step 1): eroding it by the pad leaves a zero-width set
+    that float noise makes empty in one frame and not in another, and the result must
+    not depend on the part's frame.
     """
     from shapely.geometry import Point
 
     pu, pv = overlap_pts @ x2, overlap_pts @ z2
-    fits = (np.ptp(pu) >= gripper.pad_width - 1e-9) and (np.ptp(pv) >= gripper.pad_height - 1e-9)
+    span_u, span_v = float(np.ptp(pu)), float(np.ptp(pv))
+    fits = (span_u >= gripper.pad_width - 1e-9) and (span_v >= gripper.pad_height - 1e-9)
     if fits:
         q = _nearest(overlap, target)
         if _satisfies(q, line) and overlap.contains(pad_polygon(q, x2, z2, gripper.pad_width, gripper.pad_height)):
             return q
+    if fits and span_u >= gripper.pad_width + slack and span_v >= gripper.pad_height + slack:
         kernel = np.array([x2 * s1 * gripper.pad_width / 2 + z2 * s2 * gripper.pad_height / 2
                            for s1, s2 in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         full = erode(overlap, kernel)
@@ -737,7 +746,9 @@ def clamp_poses(
         trials.append(PoseTrial(label, ()))
     from .select import score_key
 
-    poses.sort(key=lambda q: (-score_key(q.quality), q.support))
+    # ties go by the support faces' positions in the part, never by their names
+    index = {f.name: f.index for f in part.faces}
+    poses.sort(key=lambda q: (-score_key(q.quality), tuple(index[n] for n in q.support)))
     return poses, trials
 
 

@@ -176,7 +176,10 @@ def place(
                 "give a planar face or a direction such as -z or 0,0,-1"
             )
         normals = np.array([f.normal for f in planar])
-        direction = unit(normals.sum(axis=0))
+        total = normals.sum(axis=0)
+        if float(np.linalg.norm(total)) < 1e-6:  # faces facing every way (a shell's): the normals cancel
+            raise SetupError(f"--rest-on {rest_on}: its faces are not coplanar-facing; name one face")
+        direction = unit(total)
         if np.min(normals @ direction) < tolerances.cos_angular:
             raise SetupError(f"--rest-on {rest_on}: its faces are not coplanar-facing; name one face")
     down = unit(direction)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ReadError
+from ..limits import Limits, check_file_size, resolve_limits
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["read_part", "FORMATS", "format_of"]
@@ -49,6 +50,7 @@ def read_part(
     units: str | None = None,
     solid: int | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    limits: Limits | None = None,
 ):
     """Read any supported part file into a :class:`~gripselect.part.Part` in mm.
 
@@ -56,23 +58,34 @@ def read_part(
         ``in``; meshes: default ``mm``).  CAD files carry their own; giving ``units``
         for them overrides what the file declares (for files that declare it wrongly).
     solid : for a CAD or mesh file with several solids (bodies), which one (1-based).
+    limits : the largest file size and face / triangle counts read (a
+        :class:`~gripselect.limits.Limits`); None: from the ``GRIPSELECT_MAX_*``
+        environment variables, else the defaults.  Over a limit: LimitError.
     """
     fmt = format_of(path)
     p = Path(path)
+    lim = resolve_limits(limits)
     if not p.exists():
         raise ReadError("no such file", path=str(path))
     if p.is_dir():
         raise ReadError("this is a folder, not a part file", path=str(path))
+    try:
+        size = p.stat().st_size
+    except OSError as exc:
+        raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=str(path)) from None
+    check_file_size(str(path), size, lim)
+    max_faces = lim.active("max_faces")
     if fmt == "flat":
         from .flatfile import read_flat
 
         if solid not in (None, 1):
             raise ReadError(f"--solid {solid}: a flat file holds one solid", path=str(path))
-        return read_flat(p, units=units or "in", tolerances=tolerances)
+        return read_flat(p, units=units or "in", tolerances=tolerances, max_faces=max_faces)
     if fmt in ("step", "iges", "brep"):
         from .step import read_cad
 
-        return read_cad(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances)
+        return read_cad(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     from .mesh import read_mesh
 
-    return read_mesh(p, fmt=fmt, units=units or "mm", solid=solid, tolerances=tolerances)
+    return read_mesh(p, fmt=fmt, units=units or "mm", solid=solid, tolerances=tolerances, max_faces=max_faces,
+                     max_triangles=lim.active("max_triangles"))

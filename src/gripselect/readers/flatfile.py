@@ -109,11 +109,12 @@ class _Edge:
 
 
 class _Reader:
-    def __init__(self, text: str, path: str, scale: float, tol: Tolerances):
+    def __init__(self, text: str, path: str, scale: float, tol: Tolerances, max_faces: int | None = None):
         self.text = text
         self.path = path
         self.scale = scale
         self.tol = tol
+        self.max_faces = max_faces
         self.warnings: list[str] = []
         self.units = next((k for k, v in UNIT_SCALE.items() if v == scale), "mm")
 
@@ -129,6 +130,7 @@ class _Reader:
         out: dict[str, list[_Record]] = {s: [] for s in _RECORD_SECTIONS}
         pending: list[str] = []
         pending_line = 0
+        extra_faces = 0
         for number, raw in enumerate(lines, start=1):
             line = raw.strip()
             if not line:
@@ -139,6 +141,8 @@ class _Reader:
                     raise self.error(pending_line, f"record {_clip(' '.join(pending))!r} does not end with a period")
                 if want is None:
                     raise self.error(number, f"unexpected {marker} after /END_MODEL")
+                if current == "/FACES":
+                    self._check_faces(len(out["/FACES"]) + extra_faces)
                 if marker != want:
                     if marker in _SECTIONS:
                         raise self.error(number, f"expected {want}, found {marker} (sections out of order or missing)")
@@ -167,7 +171,10 @@ class _Reader:
                 pending = []
                 if body:
                     fields = [f.strip() for f in body.split(";")]
-                    out[current].append(_Record(pending_line, fields, body))
+                    if current == "/FACES" and self.max_faces and len(out[current]) >= self.max_faces:
+                        extra_faces += 1  # over the limit: counted, not kept (see _check_faces)
+                    else:
+                        out[current].append(_Record(pending_line, fields, body))
                 rest = rest[cut + 1 :].strip()
                 pending_line = number
         if pending:
@@ -175,6 +182,15 @@ class _Reader:
         if want is not None:
             raise self.error(len(lines) or 1, f"the file ends before {want}")
         return out
+
+    def _check_faces(self, count: int) -> None:
+        """LimitError when /FACES holds more records than max_faces: checked as the
+        section ends, before anything else is built (the records over the limit are
+        counted, not kept, so refusing a huge file costs little memory)."""
+        if self.max_faces:
+            from ..limits import check_count
+
+            check_count(self.path, "max_faces", count, self.max_faces, "records in /FACES")
 
     # -- numbers -----------------------------------------------------------------------
     def number(self, rec: _Record, text: str, what: str) -> float:
@@ -199,10 +215,10 @@ class _Reader:
 
     def direction(self, rec: _Record, text: str, what: str) -> np.ndarray:
         v = self.vector(rec, text, what)
-        n = float(np.linalg.norm(v))
+        u, n = _unit_and_norm(v)
         if n < 1e-12:
             raise self.error(rec.line, f"{what}: expected a direction, found the zero vector {text!r}")
-        return v / n
+        return u
 
     # -- structure ----------------------------------------------------------------------
     def named(self, records: list[_Record], section: str, nfields: Sequence[int], example: str) -> dict[str, _Record]:
@@ -272,11 +288,12 @@ class _Reader:
                 if len(rec.fields) != 4:
                     raise self.error(rec.line, f"surface {sname}: a PLANE has 4 fields (S1; PLANE; nx, ny, nz; d .), found {len(rec.fields)}")
                 raw = self.vector(rec, rec.fields[2], f"surface {sname} normal")
-                norm = float(np.linalg.norm(raw))
+                normal, norm = _unit_and_norm(raw)
                 if norm < 1e-12:
                     raise self.error(rec.line, f"surface {sname}: the normal {rec.fields[2]!r} is the zero vector")
-                d = self.number(rec, rec.fields[3], f"surface {sname} offset") * self.scale / norm
-                surf[sname] = {"type": "plane", "normal": raw / norm, "offset": d, "line": rec.line}
+                d = self.number(rec, rec.fields[3], f"surface {sname} offset") * self.scale
+                d = d / norm if math.isfinite(norm) else 0.0  # n·x = d with n huge: the plane through the origin
+                surf[sname] = {"type": "plane", "normal": normal, "offset": d, "line": rec.line}
             elif kind == "CYLINDER":
                 if len(rec.fields) != 6:
                     raise self.error(
@@ -379,6 +396,7 @@ class _Reader:
         tri_chunks: list[np.ndarray] = []
         tri_face_chunks: list[np.ndarray] = []
         pts = coords  # every loop point, arc samples included, is already here
+        pts_arr = np.asarray(pts)  # once: converting per face was quadratic (15 k points × 5 k faces)
         entities: dict[str, set[str]] = {}
         for index, (fname, rec) in enumerate(faces.items()):
             lnames = _items(rec.fields[1])
@@ -399,7 +417,6 @@ class _Reader:
             s = surf[sname]
             idx_loops = [loop_points[ln] for ln in lnames]
             face_edges = tuple(dict.fromkeys(e for ln in lnames for e in loop_edges[ln]))
-            pts_arr = np.asarray(pts)
             if s["type"] == "plane":
                 n = s["normal"] * sense
                 for ln, idx in zip(lnames, idx_loops):
@@ -565,6 +582,17 @@ class _Reader:
         if len(set(out)) != len(out):
             raise self.error(rec.line, f"loop {lname} passes through the same vertex twice")
         return out
+
+
+def _unit_and_norm(v: np.ndarray) -> tuple[np.ndarray, float]:
+    """(v / |v|, |v|) without overflow: a normal written as 1e308, 0, 0 is +x (its norm,
+    computed directly, overflows to inf, and v / inf is the zero vector)."""
+    m = float(np.abs(v).max())
+    if m == 0.0:
+        return v, 0.0
+    scaled = v / m
+    n = float(np.linalg.norm(scaled))
+    return scaled / n, m * n
 
 
 def _terminator(text: str) -> int | None:
@@ -822,16 +850,19 @@ def _check_closed(reader: _Reader, vertices, triangles) -> None:
         raise reader.error(None, f"the faces do not close into a solid: {bad} mesh edge(s) are not shared by exactly two faces")
 
 
-def parse_flat(text: str, *, path: str = "<string>", units: str = "in", tolerances: Tolerances = DEFAULT_TOLERANCES) -> Part:
-    """Parse flat-file text into a :class:`Part` (mm).  ``units``: the file's length unit."""
+def parse_flat(text: str, *, path: str = "<string>", units: str = "in", tolerances: Tolerances = DEFAULT_TOLERANCES,
+               max_faces: int | None = None) -> Part:
+    """Parse flat-file text into a :class:`Part` (mm).  ``units``: the file's length unit;
+    ``max_faces``: LimitError when /FACES holds more records (None: no limit)."""
     if units not in UNIT_SCALE:
         raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_SCALE)}", path=path)
-    reader = _Reader(text, path, UNIT_SCALE[units], tolerances)
+    reader = _Reader(text, path, UNIT_SCALE[units], tolerances, max_faces)
     reader.units = units
     return reader.parse(Path(path).stem)
 
 
-def read_flat(path: str | Path, *, units: str = "in", tolerances: Tolerances = DEFAULT_TOLERANCES) -> Part:
+def read_flat(path: str | Path, *, units: str = "in", tolerances: Tolerances = DEFAULT_TOLERANCES,
+              max_faces: int | None = None) -> Part:
     """Read an AMRF flat file.  The format has no units: ``units`` (default inches, as
     the AMRF's parts were) says what its numbers are."""
     p = Path(path)
@@ -845,4 +876,4 @@ def read_flat(path: str | Path, *, units: str = "in", tolerances: Tolerances = D
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
-    return parse_flat(text, path=str(path), units=units, tolerances=tolerances)
+    return parse_flat(text, path=str(path), units=units, tolerances=tolerances, max_faces=max_faces)

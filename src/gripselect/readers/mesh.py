@@ -112,6 +112,7 @@ __all__ = [
     "SMOOTH_AREA_RATIO",
     "STRAY_AREA_FRACTION",
     "DEGENERATE_HEIGHT_FRACTION",
+    "MAX_COORD_MM",
 ]
 
 #: format name → what the file should be (for messages)
@@ -142,6 +143,8 @@ SMOOTH_AREA_RATIO = 4.0
 STRAY_AREA_FRACTION = 0.01
 #: a triangle whose height is below this fraction of linear_mm has zero area
 DEGENERATE_HEIGHT_FRACTION = 1e-4
+#: vertex coordinates beyond ± this (mm, after unit conversion) are refused, as in the flat reader
+MAX_COORD_MM = 1e9
 
 _UNIT_WORDS = {
     "mm": "mm", "millimeter": "mm", "millimeters": "mm", "millimetre": "mm", "millimetres": "mm",
@@ -163,12 +166,18 @@ def read_mesh(
     units: str = "mm",
     solid: int | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    max_faces: int | None = None,
+    max_triangles: int | None = None,
 ) -> Part:
     """Read a triangle mesh file into a :class:`Part` (mm).
 
     fmt : ``stl``, ``obj``, ``ply``, ``off``, ``glb``, ``gltf`` or ``3mf``.
     units : the unit of the file's numbers (``mm``, ``cm``, ``m``, ``in``, ``ft``).
     solid : which body (1-based, in file order) when the file holds several.
+    max_triangles : LimitError when the file holds more triangles (checked after
+        parsing, before cleaning and segmentation); None: no limit.
+    max_faces : LimitError when the segmentation finds more regions (before their
+        faces are built); None: no limit.
 
     Raises :class:`ReadError` (path, what was expected, what was found) for a missing,
     empty or unparsable file, a scene without triangles, non-finite coordinates, several
@@ -183,7 +192,15 @@ def read_mesh(
         raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_SCALE)}", path=source)
     if solid is not None and (isinstance(solid, bool) or not isinstance(solid, int) or solid < 1):
         raise ReadError(f"solid must be a body number 1, 2, …, got {solid!r}", path=source)
+    if max_triangles:
+        from ..limits import check_count
+
+        # a binary STL declares its count: refuse it before parsing (see docs/limits.md)
+        check_count(source, "max_triangles", _binary_stl_triangles(p) if fmt == "stl" else 0, max_triangles,
+                    "in the mesh file")
     vertices, faces, declared, warns = _load(p, fmt)
+    if max_triangles:
+        check_count(source, "max_triangles", len(faces), max_triangles, "in the mesh file")
     if declared and declared != units:
         warns.append(
             f"{source}: the file declares its unit as {declared}, but its numbers are read as {units} "
@@ -192,6 +209,7 @@ def read_mesh(
     _check_finite(vertices, source)
     _check_indices(vertices, faces, source)
     vertices = vertices * UNIT_SCALE[units]
+    _check_range(vertices, source)
     vertices, faces, orig = _clean(vertices, faces, tolerances, source, warns)
     if len(faces) == 0:
         raise ReadError("expected a solid, found only degenerate triangles (zero area or a vertex used twice)", path=source)
@@ -238,6 +256,7 @@ def read_mesh(
         warnings=warns,
         counts={"bodies": len(bodies)},
         t0=time.perf_counter(),
+        max_faces=max_faces,
     )
     meta = dict(part.meta)
     timings = dict(meta.get("timings", {}))
@@ -282,6 +301,7 @@ def part_from_mesh(
     F = F.astype(np.int64)
     _check_indices(V, F, source)
     _check_finite(V, source)
+    _check_range(V, source)
     V, F, _orig = _clean(V, F, tol, source, warns)
     if len(F) == 0:
         raise ReadError("expected a solid, found only degenerate triangles (zero area or a vertex used twice)", path=source)
@@ -290,13 +310,17 @@ def part_from_mesh(
     )
 
 
-def _part_from_clean_mesh(V, F, *, name, source, format, units, tolerances, warnings, counts, t0) -> Part:
+def _part_from_clean_mesh(V, F, *, name, source, format, units, tolerances, warnings, counts, t0, max_faces=None) -> Part:
     """part_from_mesh after cleaning: close, segment, build the part."""
     tol = tolerances
     warns = list(warnings)
     V, F, info = _close(V, F, tol, source, warns)
     t1 = time.perf_counter()
     seg = _segment(V, F, tol)
+    if max_faces:
+        from ..limits import check_count
+
+        check_count(source, "max_faces", len(seg.kinds), max_faces, "regions found in the mesh")
     faces_out, tri_face, cyl_meta = _build_faces(V, F, seg, tol)
     t2 = time.perf_counter()
     all_counts = {
@@ -389,6 +413,14 @@ def _load(path: Path, fmt: str) -> tuple[np.ndarray, np.ndarray, str | None, lis
         if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0:
             v = np.asarray(g.vertices, dtype=float)
             f = np.asarray(g.faces, dtype=np.int64)
+            if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
+                # trimesh's text parsers take the columns from the first line: one vertex
+                # line short of a coordinate gives every vertex two
+                raise ReadError(
+                    f"expected {what} with 3 coordinates per vertex and 3 vertices per triangle, found "
+                    f"vertices of shape {v.shape} and triangles of shape {f.shape} (a line short of a number?)",
+                    path=source,
+                )
             vs.append(v)
             fs.append(f + offset)
             offset += len(v)
@@ -405,6 +437,18 @@ def _load(path: Path, fmt: str) -> tuple[np.ndarray, np.ndarray, str | None, lis
     if isinstance(units, str):
         declared = _UNIT_WORDS.get(units.strip().lower())
     return np.vstack(vs), np.vstack(fs), declared, warns
+
+
+def _binary_stl_triangles(path: Path) -> int:
+    """The triangle count a binary STL's header declares (0 when it is not one)."""
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as fh:
+            head = fh.read(84)
+    except OSError:
+        return 0
+    n = int.from_bytes(head[80:84], "little") if len(head) == 84 else -1
+    return n if n >= 0 and size == 84 + 50 * n else 0
 
 
 def _text(data: bytes) -> str | None:
@@ -429,6 +473,18 @@ def _check_finite(V: np.ndarray, source: str) -> None:
         raise ReadError(
             f"expected finite vertex coordinates, found {int(bad.sum())} vertices with NaN or infinity "
             f"(the first is vertex {i}: {V[i].tolist()})",
+            path=source,
+        )
+
+
+def _check_range(V: np.ndarray, source: str) -> None:
+    """Coordinates beyond ±MAX_COORD_MM (as in the flat reader) overflow the geometry (squared lengths, k-d trees)."""
+    bad = ~(np.abs(V) <= MAX_COORD_MM).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ReadError(
+            f"expected vertex coordinates within ±{MAX_COORD_MM:g} mm, found {int(bad.sum())} vertices out of range "
+            f"(the first is vertex {i}: {V[i].tolist()} mm)",
             path=source,
         )
 

@@ -6,17 +6,21 @@
    ``BRepTools.Read_s``.  OCCT crashes (SIGSEGV) or hangs on some bad files, so:
 
    - the file is sniffed first (empty, binary, wrong header; IGES: every record's
-     section letter and the terminate record's counts; BREP: the TShapes count and the
-     root shape line), which catches truncated files before OCCT sees them;
+     section letter and the terminate record's counts; BREP: the TShapes count, the
+     root shape line and that every token is a number or a BREP keyword), which
+     catches truncated and garbled files before OCCT sees them;
    - a STEP file whose ``ReadFile`` fails is never transferred (``TransferRoots`` after
      a failed ``ReadFile`` crashes the process);
    - a STEP (or IGES) file whose ``ReadFile`` succeeds but reports errors (syntax
-     errors, unresolved references: a damaged file) is read entirely in a child
-     process (``python -m gripselect.readers.step``), because ``TransferRoots`` can
-     crash on it; a crash there is a ReadError here (≈ 2 s extra for a Python start and
-     the OCP import; damaged files only);
-   - IGES and BREP files are first parsed in a forked child (their parsers crash or
-     hang on damaged bytes without any warning; one extra parse).
+     errors, unresolved references: a damaged file), or whose parsed model fails OCCT's
+     check on a geometric or topological entity (a reference to an entity of the wrong
+     type, which ``ReadFile`` does not report), is read entirely in a child process
+     (``python -m gripselect.readers.step``), because ``TransferRoots`` can crash on it;
+     a crash there is a ReadError here (≈ 2 s extra for a Python start and the OCP
+     import; damaged files only);
+   - IGES and BREP files are read entirely in a forked child, whose Part comes back
+     pickled (their parsers build damaged shapes from damaged bytes without any
+     warning, and BRepCheck, ShapeFix or the mesher then crash or hang on them).
 
    OCCT exceptions become ReadErrors.  OCCT's console messages are captured (never
    printed on stdout, where they would mix with gripselect's JSON) and quoted in the
@@ -131,7 +135,7 @@ from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Shape
 
-from ..errors import ReadError
+from ..errors import LimitError, ReadError
 from ..geometry import readonly, unit
 from ..part import Face, MassProperties, Part, make_part, plane_face
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -208,10 +212,18 @@ _RECOGNISABLE = ("bspline", "bezier", "revolution", "extrusion", "offset")
 
 #: set in the child process that reads a suspect file in isolation (see _read_isolated)
 _IN_CHILD = False
+#: set in the forked child that reads an IGES or BREP file (see _read_forked)
+_FORKED = False
+#: in the forked child: a pipe written to once OCCT's parser has returned (see _parsed)
+_PARSED_FD = -1
+#: seconds OCCT's IGES or BREP parser may take in the forked child, plus this many per MiB
+#: of file: it loops forever on some damaged files (a BREP vertex missing a line)
+PARSE_TIMEOUT_S = 10.0
+PARSE_TIMEOUT_S_PER_MB = 2.0
 #: seconds a child process may take to read a suspect file
 ISOLATED_TIMEOUT_S = 600.0
-#: seconds the forked parse probe of an IGES or BREP file may take
-PROBE_TIMEOUT_S = 300.0
+#: seconds the forked read of an IGES or BREP file may take (see _read_forked)
+FORKED_TIMEOUT_S = 600.0
 
 
 class _NeedsIsolation(Exception):
@@ -238,6 +250,7 @@ def read_cad(
     units: str | None = None,
     solid: int | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    max_faces: int | None = None,
 ) -> Part:
     """Read a STEP, IGES or BREP file into a :class:`~gripselect.part.Part` (mm).
 
@@ -247,6 +260,8 @@ def read_cad(
     solid : which solid (1-based) of a file holding several.
     tolerances : ``linear_mm`` is the recognition tolerance for planes and cylinders
         among free-form surfaces and the sewing tolerance for loose faces.
+    max_faces : LimitError when the chosen solid has more faces (checked after the
+        transfer, before the faces are analysed and meshed); None: no limit.
 
     Raises :class:`~gripselect.errors.ReadError` for anything wrong with the file.
     """
@@ -259,11 +274,15 @@ def read_cad(
         want_unit = _unit_name(units)
         if want_unit is None:
             raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_MM)}", path=src)
+    if fmt in ("iges", "brep") and not _IN_CHILD and hasattr(os, "fork"):
+        _sniff(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
+        return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     t0 = time.perf_counter()
     try:
         shape, declared, warnings, occt = _load(p, fmt, src)
     except _NeedsIsolation as need:
-        return _read_isolated(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, errors=need.errors)
+        return _read_isolated(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, errors=need.errors,
+                              max_faces=max_faces)
     except ReadError:
         raise
     except Exception as exc:
@@ -274,7 +293,7 @@ def read_cad(
         warnings.append(f"OCCT reported problems reading the file ({'; '.join(occt[:3])}); entities may be missing")
     try:
         return _build(shape, declared, warnings, occt, p=p, src=src, fmt=fmt, units=units, want_unit=want_unit,
-                      solid=solid, tolerances=tolerances, t0=t0)
+                      solid=solid, tolerances=tolerances, t0=t0, max_faces=max_faces)
     except ReadError as exc:
         if occt and "OCCT:" not in exc.reason:
             raise ReadError(exc.reason + _occt_reason(occt), path=src) from None
@@ -290,7 +309,7 @@ def read_cad(
         ) from None
 
 
-def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, solid, tolerances, t0) -> Part:
+def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, solid, tolerances, t0, max_faces=None) -> Part:
     """Everything after reading: units, the solid, checks, faces, mesh."""
 
     # units: OCCT already converted the file to mm using its declared unit
@@ -316,6 +335,10 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     nsolids, index, chosen = _choose_solid(shape, solid, src, scale, warnings, tolerances)
     tessellated = _tessellated_faces(chosen)
     nfaces = _count(chosen, TopAbs_FACE)
+    if max_faces:
+        from ..limits import check_count
+
+        check_count(src, "max_faces", nfaces, max_faces, "faces of the solid, before meshing")
     stem = p.stem
     name = stem if nsolids <= 1 else f"{stem}#{index}"
     if tessellated:
@@ -377,7 +400,7 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
 # -- reading a suspect file in a child process --------------------------------------------------
 
 
-def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str]) -> Part:
+def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str], max_faces=None) -> Part:
     """Read a file OCCT found errors in (syntax errors, unresolved references) in a child process.
 
     OCCT's ``TransferRoots`` can crash the process (SIGSEGV) on such files even though
@@ -395,7 +418,8 @@ def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str])
     with tempfile.TemporaryDirectory(prefix="gripselect-read-") as tmp:
         request, result = Path(tmp) / "request.pickle", Path(tmp) / "result.pickle"
         request.write_bytes(pickle.dumps(
-            {"path": src, "fmt": fmt, "units": units, "solid": solid, "tolerances": tolerances, "result": str(result)}
+            {"path": src, "fmt": fmt, "units": units, "solid": solid, "tolerances": tolerances, "result": str(result),
+             "max_faces": max_faces}
         ))
         env = dict(os.environ)
         root = str(Path(gripselect.__file__).resolve().parents[1])
@@ -432,6 +456,8 @@ def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str])
     if kind == "error":
         message, epath, line = payload
         raise ReadError(message, path=epath, line=line)
+    if kind == "limit":
+        raise LimitError(payload)
     part: Part = payload
     _freeze(part)
     warnings = list(part.warnings) + [
@@ -458,10 +484,13 @@ def _child_main(request_path: str) -> int:
     _IN_CHILD = True
     req = pickle.loads(Path(request_path).read_bytes())
     try:
-        part = read_cad(req["path"], fmt=req["fmt"], units=req["units"], solid=req["solid"], tolerances=req["tolerances"])
+        part = read_cad(req["path"], fmt=req["fmt"], units=req["units"], solid=req["solid"], tolerances=req["tolerances"],
+                        max_faces=req.get("max_faces"))
         out = ("part", part)
     except ReadError as exc:
         out = ("error", (exc.reason, exc.path, exc.line))
+    except LimitError as exc:
+        out = ("limit", str(exc))
     Path(req["result"]).write_bytes(pickle.dumps(out))
     return 0
 
@@ -582,6 +611,12 @@ def _check_iges(text: str, first: str, src: str) -> None:
 
 
 _BREP_TSHAPE_TYPES = {"Ve", "Ed", "Wi", "Fa", "Sh", "So", "CS", "Co"}
+_BREP_SECTIONS = ("Locations", "Curve2ds", "Curves", "Polygon3D", "PolygonOnTriangulations", "Polygon2D", "Surfaces",
+                  "Triangulations", "TShapes")
+#: a token that is none of: a number, a shape reference (+12, -3, i4, e5), "*", a section
+#: name, a shape type, a regularity (CN, 13C0), "p".  OCCT's BREP parser reads such a token as garbage without any
+#: error, and the shape it builds crashes BRepCheck later (SIGSEGV).
+_BREP_BAD_TOKEN = None
 
 
 def _check_brep(text: str, first: str, src: str) -> None:
@@ -599,6 +634,7 @@ def _check_brep(text: str, first: str, src: str) -> None:
         raise ReadError(f"the BREP file's TShapes header {lines[start]!r} has no count", path=src, line=start + 1) from None
     found = sum(1 for ln in lines[start + 1 :] if ln.strip() in _BREP_TSHAPE_TYPES)
     tail = [ln for ln in lines[start + 1 :] if ln.strip()]
+    _check_brep_tokens(text, lines, src)
     if found != declared or not tail or not re.fullmatch(r"[+\-ie]\d+ \d+", tail[-1].strip()):
         raise ReadError(
             f"the BREP file declares {declared} shapes but holds {found}"
@@ -608,54 +644,142 @@ def _check_brep(text: str, first: str, src: str) -> None:
         )
 
 
-def _probe(p: Path, fmt: str, src: str) -> None:
-    """Parse an IGES or BREP file in a forked child first: OCCT's parsers crash or hang on
-    damaged files that pass every structural check, and nothing warns beforehand.
+def _check_brep_tokens(text: str, lines: list[str], src: str) -> None:
+    """Every token after the header must be a number, a shape reference, ``*``, a
+    section name or a shape type; numbers must be finite."""
+    import re
 
-    The child parses (IGES: and transfers) the file and exits; a crash or a hang there
-    becomes a ReadError here.  Costs one parse; skipped where ``os.fork`` is missing and
-    inside the isolated child process.
+    global _BREP_BAD_TOKEN
+    if _BREP_BAD_TOKEN is None:
+        allowed = "|".join([r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", r"[+\-ie]\d+", r"\*",
+                            r"\d*(?:C[0-3N]|G[12])",  # an edge's regularity, glued to the index before it
+                            "p",  # "p deflection" of a polygon on a triangulation
+                            *_BREP_SECTIONS, *sorted(_BREP_TSHAPE_TYPES)])
+        _BREP_BAD_TOKEN = re.compile(rf"(?<!\S)(?!(?:{allowed})(?!\S))\S+")
+    head = next((i for i, ln in enumerate(lines) if "CASCADE Topology V" in ln), 0) + 1
+    body = "\n".join(lines[head:])
+    bad = _BREP_BAD_TOKEN.search(body)
+    if bad is None:  # 1e999: not finite
+        huge = r"(?<!\S)[-+]?(?:\d+\.?\d*|\.\d+)[eE][-+]?\d{3,}(?!\S)"
+        bad = next((m for m in re.finditer(huge, body) if not math.isfinite(float(m.group(0)))), None)
+    if bad is not None:
+        raise ReadError(
+            f"the BREP data holds {bad.group(0)[:40]!r} where a number or a shape record should be: the file is damaged",
+            path=src,
+            line=head + body.count("\n", 0, bad.start()) + 1,
+        )
+
+
+def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces) -> Part:
+    """Read an IGES or BREP file entirely in a forked child and return its Part.
+
+    OCCT's IGES and BREP parsers build damaged shapes without a word of warning (a curve
+    of an unknown type, an edge without its geometry) and the next OCCT call that
+    walks them (BRepCheck, ShapeFix, the mesher) crashes (SIGSEGV) or hangs; nothing
+    tells such a file apart beforehand.  So the whole read runs in a fork of this
+    process (no interpreter start, no re-import) and its Part or ReadError comes back
+    pickled; a crash or a hang there becomes a ReadError here: the parser must return
+    within PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
+    FORKED_TIMEOUT_S.  The child meshes on one thread (OCCT's thread pool does not
+    survive a fork).
     """
-    if _IN_CHILD or not hasattr(os, "fork"):
-        return
+    import pickle
     import signal
 
-    pid = os.fork()
-    if pid == 0:  # the child: parse, then leave without running any Python clean-up
-        code = 0
+    import select
+
+    fd, tmp = tempfile.mkstemp(prefix="gripselect-read-", suffix=".pickle")
+    os.close(fd)
+    parsed_r, parsed_w = os.pipe()
+    try:
+        pid = os.fork()
+        if pid == 0:  # the child: read, write the result, leave without any Python clean-up
+            code = 0
+            try:
+                global _IN_CHILD, _FORKED, _PARSED_FD
+                _IN_CHILD = _FORKED = True
+                os.close(parsed_r)
+                _PARSED_FD = parsed_w
+                import faulthandler
+
+                faulthandler.disable()  # a crash here is expected and reported by the parent
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 1)
+                os.dup2(devnull, 2)
+                try:
+                    out = ("part", read_cad(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances,
+                                            max_faces=max_faces))
+                except ReadError as exc:
+                    out = ("error", (exc.reason, exc.path, exc.line))
+                except LimitError as exc:
+                    out = ("limit", str(exc))
+                except BaseException as exc:  # a bug: surfaces as one in the parent
+                    out = ("bug", f"{type(exc).__name__}: {exc}")
+                with open(tmp, "wb") as fh:
+                    pickle.dump(out, fh)
+            except BaseException:
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(parsed_w)
+        parsed_w = -1
+        start = time.monotonic()
+        deadline = start + FORKED_TIMEOUT_S
+        size_mb = p.stat().st_size / 2**20
+        parse_limit = PARSE_TIMEOUT_S + PARSE_TIMEOUT_S_PER_MB * size_mb
+        parsed = False
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            now = time.monotonic()
+            if not parsed and select.select([parsed_r], [], [], 0)[0]:
+                parsed = bool(os.read(parsed_r, 1))
+            if not parsed and now - start > parse_limit:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                raise ReadError(
+                    f"OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged files); "
+                    f"is the file damaged? expected {_FORMAT_LABEL[fmt]}",
+                    path=str(p),
+                )
+            if now > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                raise ReadError(
+                    f"OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s; is it damaged? expected {_FORMAT_LABEL[fmt]}",
+                    path=str(p),
+                )
+            time.sleep(0.002)
+        if os.WIFSIGNALED(status):
+            try:
+                how = signal.Signals(os.WTERMSIG(status)).name
+            except ValueError:
+                how = f"signal {os.WTERMSIG(status)}"
+            raise ReadError(f"OCCT crashed ({how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}", path=str(p))
         try:
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 1)
-            os.dup2(devnull, 2)
-            if fmt == "iges":
-                reader = IGESControl_Reader()
-                if reader.ReadFile(str(p)) == IFSelect_RetDone:
-                    reader.TransferRoots()
-            else:
-                BRepTools.Read_s(TopoDS_Shape(), str(p), BRep_Builder())
-        except BaseException:
-            code = 1
-        finally:
-            os._exit(code)
-    deadline = time.monotonic() + PROBE_TIMEOUT_S
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            break
-        if time.monotonic() > deadline:
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            raise ReadError(
-                f"OCCT did not finish parsing the file in {PROBE_TIMEOUT_S:g} s; is it damaged? expected {_FORMAT_LABEL[fmt]}",
-                path=src,
-            )
-        time.sleep(0.002)
-    if os.WIFSIGNALED(status):
+            with open(tmp, "rb") as fh:
+                kind, payload = pickle.load(fh)
+        except (OSError, EOFError, pickle.UnpicklingError):
+            raise ReadError(f"reading the file failed in a child process (exit {os.WEXITSTATUS(status)}); "
+                            f"expected {_FORMAT_LABEL[fmt]}", path=str(p)) from None
+    finally:
+        for fd_ in (parsed_r, parsed_w):
+            if fd_ >= 0:
+                os.close(fd_)
         try:
-            how = signal.Signals(os.WTERMSIG(status)).name
-        except ValueError:
-            how = f"signal {os.WTERMSIG(status)}"
-        raise ReadError(f"OCCT crashed ({how}) parsing the file: it is damaged; expected {_FORMAT_LABEL[fmt]}", path=src)
+            os.unlink(tmp)
+        except OSError:
+            pass
+    if kind == "error":
+        message, epath, line = payload
+        raise ReadError(message, path=epath, line=line)
+    if kind == "limit":
+        raise LimitError(payload)
+    if kind == "bug":
+        raise RuntimeError(f"reading {p} failed in the child process: {payload}")
+    _freeze(payload)
+    return payload
 
 
 def _occt_errors(lines: list[str]) -> list[str]:
@@ -693,8 +817,9 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
         if status != IFSelect_RetDone:
             hint = " — is the file truncated?" if any("end of file" in m for m in msgs) else ""
             raise ReadError(f"cannot parse the STEP file{_occt_reason(msgs)}{hint}", path=src)
-        if _occt_errors(msgs) and not _IN_CHILD:
-            raise _NeedsIsolation(_occt_errors(msgs))
+        suspect = _occt_errors(msgs) + _model_fails(reader)
+        if suspect and not _IN_CHILD:
+            raise _NeedsIsolation(suspect)
         occt += msgs
         names, angles, solids = _AsciiSequence(), _AsciiSequence(), _AsciiSequence()
         reader.FileUnits(names, angles, solids)
@@ -720,10 +845,10 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
             shape = reader.OneShape()
         occt += msgs
     elif fmt == "iges":
-        _probe(p, fmt, src)
         reader = IGESControl_Reader()
         with _captured_messages() as msgs:
             status = reader.ReadFile(str(p))
+        _parsed()
         if status != IFSelect_RetDone:
             raise ReadError(f"cannot parse the IGES file{_occt_reason(msgs)}", path=src)
         if _occt_errors(msgs) and not _IN_CHILD:
@@ -739,10 +864,10 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
             shape = reader.OneShape()
         occt += msgs
     else:
-        _probe(p, fmt, src)
         shape = TopoDS_Shape()
         with _captured_messages() as msgs:
             ok = BRepTools.Read_s(shape, str(p), BRep_Builder())
+        _parsed()
         if not ok:
             raise ReadError(f"cannot parse the BREP file{_occt_reason(msgs)}", path=src)
         occt += msgs
@@ -750,6 +875,41 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
     if shape is None or shape.IsNull() or _count(shape, TopAbs_FACE) == 0:
         raise ReadError(f"the file holds no faces (expected a solid; found {_describe(shape)}){_occt_reason(occt)}", path=src)
     return shape, declared, warnings, _occt_errors(occt)
+
+
+def _model_fails(reader) -> list[str]:
+    """Failures OCCT's check of the parsed model finds on geometric and topological
+    entities, as ``entity 65 (StepGeom_Line): Parameter n0.2 (pnt) : Entity has illegal type``.
+
+    ``ReadFile`` prints nothing about a reference to an entity of the wrong type (a
+    LINE whose point is a DIRECTION), but ``TransferRoots`` then crashes (SIGSEGV) on
+    it, so such a file is read in the child process like one with syntax errors.
+    Failures on other entities (units, styles, PMI: common in real files, and not
+    transferred as shape) are left alone.  Costs a model check (≈ 10 ms for 2 MB)."""
+    model = reader.StepModel()
+    checks = reader.WS().ModelCheckList(True)
+    out: list[str] = []
+    checks.Start()
+    while checks.More():
+        check, number = checks.Value(), checks.Number()
+        if check.NbFails() and 0 < number <= model.NbEntities():
+            kind = model.Value(number).DynamicType().Name()
+            if kind.startswith(("StepGeom_", "StepShape_")):
+                out.append(f"entity {number} ({kind}): {check.CFail(1, True)}")
+        checks.Next()
+    return out
+
+
+def _parsed() -> None:
+    """In the forked child, tell the parent that OCCT's parser has returned."""
+    global _PARSED_FD
+    if _PARSED_FD >= 0:
+        try:
+            os.write(_PARSED_FD, b"p")
+            os.close(_PARSED_FD)
+        except OSError:
+            pass
+        _PARSED_FD = -1
 
 
 def _unit_from_mm(mm: float) -> str | None:
@@ -1040,7 +1200,9 @@ def _analyse(solid, src: str, warnings: list[str], tol: Tolerances, *, invalid: 
     BRepTools.Clean_s(solid)
     deflection = _linear_deflection(solid)
     with _captured_messages():
-        BRepMesh_IncrementalMesh(solid, deflection, False, ANGULAR_DEFLECTION_RAD, True)
+        # not in parallel in a forked child: OCCT's thread pool, made before the fork,
+        # has no threads there, and the mesher would wait for them forever
+        BRepMesh_IncrementalMesh(solid, deflection, False, ANGULAR_DEFLECTION_RAD, not _FORKED)
 
     # per-face triangulations in part coordinates
     face_shapes = [TopoDS.Face(fmap.FindKey(i)) for i in range(1, nf + 1)]
