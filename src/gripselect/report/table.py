@@ -157,3 +157,24 @@ def print_inspect(part, console: Console | None = None) -> None:
     console.print(inspect_table(part))
     for w in part.warnings:
         console.print(Text(f"note: {w}", style="yellow"))
+
+
+def verification_table(results) -> Table:
+    """The simulated grasp tests (:class:`gripselect.sim.VerifyResult`, best grasp first)
+    as a table: verdict, slip and rotation of the part in the hand, the force per pad
+    used and the force the mechanics say is needed; why, in words, under the table."""
+    t = Table(title="lift-and-shake simulation (MuJoCo)", box=box.SIMPLE, caption_justify="left")
+    for col in ("#", "grip", "pose", "result", "slip mm", "turn °", "force N", "needs N"):
+        t.add_column(col, justify="left" if col == "result" else "right")
+
+    def num(x, fmt="{:.2f}"):
+        return "-" if x is None else fmt.format(x)
+
+    lines = []
+    for i, r in enumerate(results, 1):
+        verdict = Text("held", style="green") if r.held else Text(r.reason, style="red")
+        t.add_row(str(i), "-" if r.candidate is None else f"#{r.candidate}", "-" if r.pose is None else str(r.pose), verdict,
+                  num(r.slip_mm), num(r.rotation_deg), num(r.force, "{:g}"), num(r.force_needed, "{:.1f}"))
+        lines.append(f"{i}: {r.detail}")
+    t.caption = "\n".join(lines) if lines else "no grasp to test: the plan has no feasible grip"
+    return t

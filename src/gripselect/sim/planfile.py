@@ -1,0 +1,189 @@
+"""Verify the grasps of a plan file (``gripselect plan --json`` output) against its part:
+the engine of ``gripselect verify PART PLAN.json``.
+
+The plan file gives the grasp poses (``gripper2part`` matrices, openings), the gripper
+(its full description under ``devices.gripper``, or its built-in name), the part's pose
+on the table (``setup.part2world``) and its density (``setup.density_kg_m3``).  The part
+itself is read again from PART and checked against the plan (volume and face count).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from . import DEFAULT_SETTINGS, PlanFileError, SimSettings, VerifyResult
+
+__all__ = ["PlanGrasp", "read_plan_file", "plan_gripper", "plan_file_grasps", "verify_plan_file"]
+
+PLAN_SCHEMA = "gripselect.plan/1"
+
+
+@dataclass(frozen=True)
+class PlanGrasp:
+    """One grasp read from a plan file (mm)."""
+
+    candidate: int
+    pose: int
+    gripper2part: np.ndarray
+    opening: float
+    pre_opening: float | None
+    force_needed: float | None
+    faces: tuple[str, ...] = ()
+
+
+def read_plan_file(path: str | Path) -> dict:
+    """The plan document; :class:`PlanFileError` unless it is a ``gripselect.plan/1`` file."""
+    p = Path(path)
+    if not p.exists():
+        raise PlanFileError(f"{path}: no such plan file")
+    if p.is_dir():
+        raise PlanFileError(f"{path}: this is a folder, not a plan file")
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise PlanFileError(f"{path}: not a text file; expected the JSON of `gripselect plan --json`") from None
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg}); expected the JSON of `gripselect plan --json`") from None
+    except OSError as exc:
+        raise PlanFileError(f"{path}: cannot read the plan file ({exc.strerror or exc})") from None
+    schema = doc.get("schema") if isinstance(doc, dict) else None
+    if schema == "gripselect.plans/1":
+        raise PlanFileError(f"{path}: holds one plan per stable pose (--rest-on all); write the plan of one pose "
+                            "(--rest-on FACE or auto) and verify that")
+    if schema != PLAN_SCHEMA:
+        found = f"schema {schema!r}" if schema is not None else ("no 'schema' field" if isinstance(doc, dict) else f"a JSON {type(doc).__name__}")
+        raise PlanFileError(f"{path}: not a gripselect plan: expected schema {PLAN_SCHEMA!r}, found {found}")
+    for key in ("part", "devices", "setup", "candidates", "selection"):
+        if key not in doc:
+            raise PlanFileError(f"{path}: not a complete gripselect plan: the field {key!r} is missing")
+    return doc
+
+
+def plan_gripper(doc: dict, override=None, where: str = "plan"):
+    """The gripper: ``override`` (a name, file or Gripper) if given, else the plan's
+    (rebuilt from its full description, or loaded by its built-in name)."""
+    from ..devices import Gripper, load_gripper
+
+    if override is not None:
+        return override if isinstance(override, Gripper) else load_gripper(override)
+    desc = (doc.get("devices") or {}).get("gripper")
+    if not isinstance(desc, dict):
+        raise PlanFileError(f"{where}: the plan has no gripper (devices.gripper is null); give one with --gripper")
+    names = [f.name for f in fields(Gripper) if f.name != "path"]
+    if all(n in desc for n in names):
+        try:
+            values = {n: desc[n] for n in names}
+            for n in names:
+                if n not in ("name", "description", "source"):
+                    values[n] = float(values[n])
+            return Gripper(**values)
+        except (TypeError, ValueError):
+            pass
+    name = desc.get("name")
+    if not isinstance(name, str):
+        raise PlanFileError(f"{where}: devices.gripper has no name; give the gripper with --gripper")
+    return load_gripper(name)
+
+
+def _matrix(pose: dict, key: str, where: str) -> np.ndarray:
+    try:
+        m = np.array(pose[key]["matrix"], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        raise PlanFileError(f"{where}: no {key} matrix") from None
+    if m.shape != (4, 4) or not np.isfinite(m).all():
+        raise PlanFileError(f"{where}: {key} is not a finite 4×4 matrix")
+    r = m[:3, :3]
+    if not np.allclose(r.T @ r, np.eye(3), atol=1e-4) or np.linalg.det(r) < 0:
+        raise PlanFileError(f"{where}: {key} is not a rigid motion (its rotation is not orthonormal)")
+    return m
+
+
+def _grasp(doc: dict, cand: dict, pose: dict, index: int, where: str) -> PlanGrasp:
+    g2p = _matrix(pose, "gripper2part", where)
+    opening = pose.get("opening_mm", cand.get("width_mm"))
+    if not isinstance(opening, (int, float)) or not math.isfinite(opening) or opening <= 0:
+        raise PlanFileError(f"{where}: no opening_mm")
+    pre = pose.get("pre_opening_mm")
+    needed = (pose.get("holding") or {}).get("force_needed_N") if isinstance(pose.get("holding"), dict) else None
+    return PlanGrasp(candidate=int(cand["id"]), pose=index, gripper2part=g2p, opening=float(opening),
+                     pre_opening=float(pre) if isinstance(pre, (int, float)) else None,
+                     force_needed=float(needed) if isinstance(needed, (int, float)) else None,
+                     faces=tuple(str(f) for f in cand.get("faces") or ()))
+
+
+def plan_file_grasps(doc: dict, top: int = 1, where: str = "plan") -> list[PlanGrasp]:
+    """The grasps to test, best first: the selected grip and pose, then the next best
+    practical grips (their best pose)."""
+    cands = {c.get("id"): c for c in doc.get("candidates", []) if isinstance(c, dict)}
+    out: list[PlanGrasp] = []
+    chosen = (doc.get("selection") or {}).get("grip") or {}
+    cid = chosen.get("candidate")
+    if cid is not None and isinstance(chosen.get("pose"), dict) and cid in cands:
+        grip = cands[cid].get("grip") or {}
+        poses = grip.get("poses") or []
+        index = next((i for i, p in enumerate(poses) if p == chosen["pose"]), 0)
+        out.append(_grasp(doc, cands[cid], chosen["pose"], index, f"{where}: selection.grip"))
+    practical = [c for c in cands.values() if isinstance(c.get("grip"), dict) and c["grip"].get("practical") and c["grip"].get("poses")]
+    practical.sort(key=lambda c: (-(c.get("score") if isinstance(c.get("score"), (int, float)) else -math.inf), c.get("id", 0)))
+    for c in practical:
+        if len(out) >= top:
+            break
+        if any(g.candidate == c["id"] for g in out):
+            continue
+        out.append(_grasp(doc, c, c["grip"]["poses"][0], 0, f"{where}: candidate {c['id']}"))
+    if not out:
+        status = (doc.get("selection") or {}).get("status")
+        raise PlanFileError(f"{where}: the plan has no grasp poses to test (selection status {status!r}: no practical grip "
+                            "with a pose; plan with a gripper, --rest-on and without --no-geometry)")
+    return out[:top]
+
+
+def _check_part(doc: dict, part, where: str) -> None:
+    info = doc.get("part") or {}
+    vol = info.get("volume_mm3")
+    if isinstance(vol, (int, float)) and vol > 0:
+        if abs(float(part.volume) - vol) > 1e-3 * max(vol, 1.0):
+            raise PlanFileError(f"{where}: the plan was made for another part ({info.get('name')!r}, volume {vol:.6g} mm³); "
+                                f"{part.source} has volume {part.volume:.6g} mm³ (same --units and --solid as for the plan?)")
+    faces = (info.get("counts") or {}).get("faces")
+    if isinstance(faces, int) and faces != part.counts.get("faces", faces):
+        raise PlanFileError(f"{where}: the plan was made for a part with {faces} faces; {part.source} has {part.counts.get('faces')}")
+
+
+def verify_plan_file(part_path, plan_path, *, top: int = 1, units: str | None = None, solid: int | None = None,
+                     gripper=None, settings: SimSettings = DEFAULT_SETTINGS) -> tuple[list[VerifyResult], dict]:
+    """Read PART and PLAN.json and simulate the plan's ``top`` best grasps.
+
+    Returns the results and what was used (part, gripper, density, pose on the table)."""
+    from ..readers import read_part
+    from . import default_placement, simulator
+
+    where = str(plan_path)
+    doc = read_plan_file(plan_path)
+    g = plan_gripper(doc, gripper, where)
+    grasps = plan_file_grasps(doc, top, where)
+    part = read_part(part_path, units=units, solid=solid)
+    _check_part(doc, part, where)
+    setup = doc.get("setup") or {}
+    density = setup.get("density_kg_m3")
+    if not isinstance(density, (int, float)) or not (0 < density <= 30000):
+        density = 2700.0
+    placed = setup.get("part2world")
+    if isinstance(placed, dict):
+        part2world = _matrix(setup, "part2world", f"{where}: setup")
+        rest = ",".join(setup.get("resting_faces") or []) or str(setup.get("rest_on"))
+    else:
+        placement = default_placement(part)
+        part2world = np.asarray(placement.part2world)
+        rest = f"{','.join(placement.faces) or placement.rest} (the most probable stable pose: the plan has none)"
+    sim = simulator(part, g, part2world, float(density), settings)
+    results = [sim.run(x.gripper2part, opening=x.opening, pre_opening=x.pre_opening, candidate=x.candidate, pose=x.pose,
+                       force_needed=x.force_needed, faces=x.faces or None) for x in grasps]
+    info = {"part": part.name, "gripper": g.name, "density_kg_m3": float(density), "rests_on": rest,
+            "collision_pieces": len(sim.pieces), "pieces_from": sim.pieces_source.replace(" (cache)", "")}
+    return results, info
