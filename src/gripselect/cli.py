@@ -26,6 +26,15 @@ app = typer.Typer(
 _out = Console()
 
 UNITS_HELP = "Length unit of a file that has none: flat files default to in, meshes to mm; for CAD files it overrides the declared unit."
+MAX_FACES_HELP = "Refuse parts with more faces (default 200000, or GRIPSELECT_MAX_FACES; 0 = no limit)."
+MAX_FILE_MB_HELP = "Refuse part files larger than this many MiB (default 512, or GRIPSELECT_MAX_FILE_MB; 0 = no limit)."
+
+
+def _limits(max_faces: Optional[int], max_file_mb: Optional[float]):
+    """The reading limits: the environment's (or the defaults), overridden by the options."""
+    from .limits import Limits
+
+    return Limits.from_env().with_overrides(max_faces=max_faces, max_file_mb=max_file_mb)
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -66,12 +75,14 @@ def inspect(
     solid: Optional[int] = typer.Option(None, "--solid", help="Which solid of a multi-solid CAD file (1-based)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
     faces: bool = typer.Option(False, "--faces", help="With --json, list every face."),
+    max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
+    max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
 ) -> None:
     """Read a part and print the PARSER and FACER rows: entity counts, faces by kind and orientation."""
     from .readers import read_part
     from .report.jsonout import dumps, faces_to_list, part_to_dict
 
-    p = read_part(part, units=units, solid=solid)
+    p = read_part(part, units=units, solid=solid, limits=_limits(max_faces, max_file_mb))
     if as_json:
         doc = {"schema": "gripselect.inspect/1", "part": part_to_dict(p)}
         if faces:
@@ -107,6 +118,8 @@ def plan(
     png: Optional[Path] = typer.Option(None, "--png", help="Write a still picture (PNG) of the selected grip and clamp."),
     verify: bool = typer.Option(False, "--verify", help="Check the best grasps in a MuJoCo lift-and-shake simulation."),
     top: int = typer.Option(1, "--top", min=1, help="With --verify: how many of the best grips to simulate."),
+    max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
+    max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
 ) -> None:
     """Plan the grip and the clamp for a part: the thesis' five stages, with every candidate's failures."""
     from .planner import plan as run_plan
@@ -115,7 +128,7 @@ def plan(
 
     kwargs = dict(gripper=gripper, vise=vise, setup=setup, expose=expose, scoring=scoring, units=units, solid=solid,
                   geometry=geometry, grasp_options=GraspOptions(approach_step_deg=approach_step, table_clearance=table_clearance),
-                  material=material, density=density)
+                  material=material, density=density, limits=_limits(max_faces, max_file_mb))
     wants_all = rest_on == "all" or (rest_on is None and setup is not None and _setup_rest(setup) == "all")
     if wants_all:
         _plan_every_pose(part, kwargs, as_json, output)
@@ -193,6 +206,88 @@ def _plan_every_pose(part, kwargs, as_json: bool, output) -> None:
                       "-" if sel.clamp is None else f"#{sel.clamp}", "-" if sel.grip is None else f"#{sel.grip}", score)
         _out.print(t)
     if not any(p.selection.status == "ok" for p in plans):
+        raise typer.Exit(1)
+
+
+@app.command()
+@_guard
+def batch(
+    inputs: List[Path] = typer.Argument(..., help="Part files and folders (searched recursively for the suffixes gripselect reads)."),
+    output: Path = typer.Option(..., "--output", "-o", help="JSONL file: one record per part, appended as each part ends (see docs/batch.md)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes of the local pool (default: the CPUs available)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a dask.distributed cluster: its scheduler address, tcp://HOST:PORT."),
+    timeout: float = typer.Option(300.0, "--timeout", min=0.0, help="Seconds one part may take (read and plan); 0 = no limit."),
+    memory_limit: float = typer.Option(4096.0, "--memory-limit", min=0.0, help="MiB of address space per worker (RLIMIT_AS, includes ≈1.2 GiB of libraries); 0 = no limit."),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Plan again the parts whose record in the output is error, timeout, memory or crashed."),
+    show_progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar on stderr."),
+    gripper: Optional[str] = typer.Option(None, "--gripper", "-g", help="Gripper: a built-in name (see `gripselect devices`) or a device file."),
+    vise: Optional[str] = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a device file."),
+    setup: Optional[Path] = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities."),
+    rest_on: Optional[str] = typer.Option(None, "--rest-on", help="What lies on the table: a face, a direction (-z), auto or all (as for plan)."),
+    expose: List[str] = typer.Option([], "--expose", help="An entity the vise must leave exposed. Repeat for more."),
+    scoring: str = typer.Option("default", "--scoring", help="Goodness index: default, robust or seed."),
+    units: Optional[str] = typer.Option(None, "--units", help=UNITS_HELP),
+    approach_step: float = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis."),
+    table_clearance: float = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table."),
+    geometry: bool = typer.Option(True, "--geometry/--no-geometry", help="Concrete poses with finger, table, vise and interference checks."),
+    material: Optional[str] = typer.Option(None, "--material", help="Part material for its mass (as for plan)."),
+    density: Optional[float] = typer.Option(None, "--density", help="Part density in kg/m³ (overrides --material)."),
+    posing: str = typer.Option("auto", "--posing", help="Posing of the candidates: auto, all (every candidate posed) or best (best first, stop when nothing can beat the selection)."),
+    max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
+    max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
+) -> None:
+    """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
+    from rich.console import Console
+
+    from .batch import Settings, WorkerLimits, run_batch, summary_tables
+
+    settings = Settings(gripper=gripper, vise=vise, setup=str(setup) if setup is not None else None, rest_on=rest_on,
+                        expose=tuple(expose), scoring=scoring, units=units, material=material, density=density,
+                        approach_step=approach_step, table_clearance=table_clearance, geometry=geometry,
+                        posing=posing, max_faces=max_faces, max_file_mb=max_file_mb)
+    limits = WorkerLimits(timeout_s=timeout or None, memory_mb=memory_limit or None)
+    if scheduler is not None and jobs is not None:
+        sys.stderr.write("note: --jobs is ignored with --scheduler (the cluster's workers run the parts)\n")
+    summary = run_batch(inputs, output, settings, jobs=jobs, scheduler=scheduler, limits=limits,
+                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True))
+    for table in summary_tables(summary):
+        _out.print(table)
+    if summary.malformed_lines:
+        sys.stderr.write(f"note: {summary.malformed_lines} line(s) of {output} are not batch records and were ignored\n")
+
+
+@app.command()
+@_guard
+def verify(
+    part: Path = typer.Argument(..., help="Part file the plan was made for."),
+    plan_file: Path = typer.Argument(..., metavar="PLAN.json", help="A plan written by `gripselect plan --json` (or -o)."),
+    top: int = typer.Option(1, "--top", min=1, help="How many grasps to test: the selected one, then the next best practical grips."),
+    gripper: Optional[str] = typer.Option(None, "--gripper", "-g", help="Test with this gripper instead of the plan's (built-in name or device file)."),
+    units: Optional[str] = typer.Option(None, "--units", help=UNITS_HELP),
+    solid: Optional[int] = typer.Option(None, "--solid", help="Which solid of a multi-solid CAD file (1-based)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON (schema gripselect.verify/1) instead of a table."),
+) -> None:
+    """Test a plan's grasps in a MuJoCo lift-and-shake simulation: approach, close, lift, shake, rotate.
+
+    Exit 0 when every tested grasp held, 1 when any failed, 2 on bad input."""
+    from .report.jsonout import dumps
+    from .sim.planfile import verify_plan_file
+    from .sim.result import DEFAULT_SETTINGS
+
+    results, info = verify_plan_file(part, plan_file, top=top, units=units, solid=solid, gripper=gripper)
+    held = all(r.held for r in results)
+    if as_json:
+        doc = {"schema": "gripselect.verify/1", "plan": str(plan_file), **info, "held": held,
+               "settings": DEFAULT_SETTINGS.to_dict(), "verification": [r.to_dict() for r in results]}
+        sys.stdout.write(dumps(doc))
+    else:
+        from .report.table import verification_table
+
+        _out.print(verification_table(results))
+        n_held = sum(r.held for r in results)
+        _out.print(f"{info['part']}: {n_held} of {len(results)} grasp(s) held ({info['gripper']}, {info['density_kg_m3']:g} kg/m³, "
+                   f"resting on {info['rests_on']}, {info['collision_pieces']} convex piece(s))", markup=False, highlight=False)
+    if not held:
         raise typer.Exit(1)
 
 
