@@ -137,3 +137,35 @@ def test_console_script_entry_point():
     assert json.loads(r.stdout)["selection"]["grip"]["candidate"] == 2
     r = subprocess.run([str(exe), "plan", "missing.flat", "-g", "cdws-gripper"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr
+
+
+def test_posing_option_reaches_the_planner_and_selects_the_same(tmp_path):
+    from test_extract import staircase
+
+    # a 12-step staircase: 13 grip evaluations pass the coarse filters, few enough that
+    # auto and all pose every one; best poses best first (and says so in the notes), and
+    # all three select the same grip and pose
+    part = tmp_path / "stair.flat"
+    part.write_text(prism([(x / 25.4, y / 25.4) for x, y in staircase(12)], 30 / 25.4, name="stair"))
+    docs = {}
+    for mode in ("auto", "all", "best"):
+        r = run("plan", part, "--gripper", "robotiq-2f85", "--rest-on", "-z", "--posing", mode, "--json")
+        assert r.exit_code == 0, r.output
+        docs[mode] = json.loads(r.stdout)
+        validate(docs[mode])
+    picked = {mode: (d["selection"]["grip"]["candidate"], d["selection"]["grip"]["pose"]["approach_deg"])
+              for mode, d in docs.items()}
+    assert picked["auto"] == picked["all"] == picked["best"]
+    best_first = "13 candidate evaluations passed the coarse filters: posed best first"
+    assert any(n.startswith(best_first) for n in docs["best"]["notes"])
+    assert not any(n.startswith(best_first) for n in docs["all"]["notes"] + docs["auto"]["notes"])
+    assert not any("not posed" in json.dumps(c) for c in docs["all"]["candidates"])
+    r = run("plan", part, "--gripper", "robotiq-2f85", "--posing", "first")
+    assert r.exit_code == 2 and "unknown posing 'first'; choose one of auto, all, best" in r.output
+
+
+def test_rest_on_all_refuses_outputs_that_need_one_plan(tmp_path):
+    r = run("plan", CUBE, "--gripper", "cdws-gripper", "--rest-on", "all", "--html", tmp_path / "r.html")
+    assert r.exit_code == 2
+    assert "--html draw or test one plan, and --rest-on all makes one per stable pose" in r.output
+    assert not (tmp_path / "r.html").exists()

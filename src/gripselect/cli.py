@@ -118,6 +118,7 @@ def plan(
     png: Optional[Path] = typer.Option(None, "--png", help="Write a still picture (PNG) of the selected grip and clamp."),
     verify: bool = typer.Option(False, "--verify", help="Check the best grasps in a MuJoCo lift-and-shake simulation."),
     top: int = typer.Option(1, "--top", min=1, help="With --verify: how many of the best grips to simulate."),
+    posing: str = typer.Option("auto", "--posing", help="Which candidates get concrete poses: auto (all when few pass the coarse filters, else best first), all (every one: each lists its poses and failures) or best (best first, stop once nothing unposed can beat the selection; same selection, faster)."),
     max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
     max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
 ) -> None:
@@ -128,9 +129,14 @@ def plan(
 
     kwargs = dict(gripper=gripper, vise=vise, setup=setup, expose=expose, scoring=scoring, units=units, solid=solid,
                   geometry=geometry, grasp_options=GraspOptions(approach_step_deg=approach_step, table_clearance=table_clearance),
-                  material=material, density=density, limits=_limits(max_faces, max_file_mb))
+                  material=material, density=density, limits=_limits(max_faces, max_file_mb), posing=posing)
     wants_all = rest_on == "all" or (rest_on is None and setup is not None and _setup_rest(setup) == "all")
     if wants_all:
+        single = [name for name, given in (("--html", html), ("--png", png), ("--moveit", moveit), ("--verify", verify))
+                  if given]
+        if single:
+            _fail(f"{', '.join(single)} draw or test one plan, and --rest-on all makes one per stable pose; "
+                  "give the pose (--rest-on auto, a face or a direction)")
         _plan_every_pose(part, kwargs, as_json, output)
         return
     result = run_plan(part, rest_on=rest_on, **kwargs)
