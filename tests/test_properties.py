@@ -94,27 +94,28 @@ def _close(a, b, rel=REL):
 HALF_TURN = np.diag([-1.0, -1.0, 1.0, 1.0])
 
 
-def _same_pose(expected, got):
-    return any(np.allclose(expected @ flip, got, atol=LIN, rtol=0) for flip in (np.eye(4), HALF_TURN))
+def _same_pose(expected, got, lin=LIN):
+    return any(np.allclose(expected @ flip, got, atol=lin, rtol=0) for flip in (np.eye(4), HALF_TURN))
 
 
-def assert_same_plan(a, b, M=np.eye(4), names=None):
+def assert_same_plan(a, b, M=np.eye(4), names=None, lin=LIN, rel=REL):
     """Plans ``a`` and ``b`` (of the part moved by M, its names mapped by ``names``) agree,
-    candidate by candidate, in order."""
+    candidate by candidate, in order (coordinates within ``lin`` mm, scores within
+    ``rel``)."""
     names = names or {}
     R, T = M[:3, :3], M[:3, 3]
     assert len(a.candidates) == len(b.candidates)
     for ca, cb in zip(a.candidates, b.candidates):
         assert tuple(names.get(f, f) for f in ca.faces) == cb.faces
         assert ca.kind == cb.kind
-        assert ca.width == pytest.approx(cb.width, abs=LIN)
-        np.testing.assert_allclose(R @ ca.center + T, cb.center, atol=LIN)
+        assert ca.width == pytest.approx(cb.width, abs=lin)
+        np.testing.assert_allclose(R @ ca.center + T, cb.center, atol=lin)
         assert abs(abs(float((R @ ca.axis) @ cb.axis)) - 1) < 1e-9
-        assert ca.overlap_area == pytest.approx(cb.overlap_area, rel=REL, abs=1e-4)
+        assert ca.overlap_area == pytest.approx(cb.overlap_area, rel=rel, abs=1e-4)
         for ea, eb, grips in ((a.grips[ca.id - 1], b.grips[cb.id - 1], True), (a.clamps[ca.id - 1], b.clamps[cb.id - 1], False)):
             assert ea.codes == eb.codes, (ca.faces, ea.codes, eb.codes)
             assert ea.practical == eb.practical
-            assert _close(_score(a, ca.id, grips), _score(b, cb.id, grips)), (ca.faces, _score(a, ca.id, grips), _score(b, cb.id, grips))
+            assert _close(_score(a, ca.id, grips), _score(b, cb.id, grips), rel), (ca.faces, _score(a, ca.id, grips), _score(b, cb.id, grips))
     sa, sb = a.selection, b.selection
     assert sa.status == sb.status
     for which, evals_a, evals_b, pose_a, pose_b, grips in (
@@ -127,7 +128,7 @@ def assert_same_plan(a, b, M=np.eye(4), names=None):
             continue
         if ia != ib:
             # a tie in exact arithmetic that float noise broke the other way: equal scores
-            assert _close(_score(a, ia, grips), _score(b, ib, grips)), (which, ia, ib)
+            assert _close(_score(a, ia, grips), _score(b, ib, grips), rel), (which, ia, ib)
             continue
         if pose_a is None or pose_b is None:
             assert pose_a == pose_b
@@ -135,7 +136,7 @@ def assert_same_plan(a, b, M=np.eye(4), names=None):
         pa, pb = evals_a[ia - 1].poses[pose_a], evals_b[ib - 1].poses[pose_b]
         frame_a = pa.gripper2part if grips else pa.vise2part
         frame_b = pb.gripper2part if grips else pb.vise2part
-        assert _same_pose(M @ frame_a, frame_b), f"{which} pose\n{M @ frame_a}\n{frame_b}"
+        assert _same_pose(M @ frame_a, frame_b, lin), f"{which} pose\n{M @ frame_a}\n{frame_b}"
 
 
 # -- 1. rigid motions ------------------------------------------------------------------------------
@@ -178,11 +179,11 @@ def test_rigid_motion_of_a_mesh(tmp_path_factory, motion):
     assert_same_plan(a, b, M)
 
 
-def test_rigid_motion_of_a_boss_turns_its_closing_directions_with_the_frame():
-    """Known limitation (not an invariant, see docs/limits.md): the closing directions
-    tried across a convex cylinder are sampled every 45° from a reference taken from the
-    part frame's axes (contacts._reference), so after a rotation they are other lines
-    across the cylinder.  The widths and scores (a round boss) stay the same."""
+def test_rigid_motion_of_a_solid_of_revolution_keeps_its_candidates_up_to_symmetry():
+    """A solid of revolution (a round bar) counts its closing directions about the axis
+    from a part axis (contacts._reference: every direction is the same by symmetry, so
+    the geometry gives none): after a rotation they are other lines across the bar,
+    with the same widths and scores."""
     from test_fuzz import _BOSS
 
     from scipy.spatial.transform import Rotation
@@ -192,9 +193,52 @@ def test_rigid_motion_of_a_boss_turns_its_closing_directions_with_the_frame():
     b = _run(parse_flat(_move_flat_text(_BOSS, R, np.array([5.0, -7.0, 11.0])), units="mm"), "f2")
     across_a = [c for c in a.candidates if c.faces == ("f1", "f1")]
     across_b = [c for c in b.candidates if c.faces == ("f1", "f1")]
+    assert len(across_a) == len(across_b) == 4
     assert [c.width for c in across_a] == pytest.approx([c.width for c in across_b])
-    turned = [abs(float((R @ ca.axis) @ cb.axis)) for ca, cb in zip(across_a, across_b)]
-    assert min(turned) < 1 - 1e-6  # the directions did not turn with the part
+    assert sorted(_score(a, c.id) for c in across_a) == pytest.approx(sorted(_score(b, c.id) for c in across_b), rel=REL)
+    for c in across_a + across_b:  # every closing direction square to the bar's axis
+        assert abs(float(c.axis @ (R if c in across_b else np.eye(3)) @ [0, 0, 1])) < 1e-9
+
+
+def _boss_on_plate(R=None, T=(0.0, 0.0, 0.0)):
+    """A 60 × 40 × 10 mm plate with a Ø16 × 15 mm boss off its centre (at x 15, y 20),
+    built with OCCT, moved by (R, T)."""
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Transform
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt, gp_Trsf
+
+    plate = BRepPrimAPI_MakeBox(60.0, 40.0, 10.0).Shape()
+    boss = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(15, 20, 10), gp_Dir(0, 0, 1)), 8.0, 15.0).Shape()
+    shape = BRepAlgoAPI_Fuse(plate, boss).Shape()
+    if R is None:
+        return shape
+    trsf = gp_Trsf()  # a rigid motion keeps the planes and the cylinder analytic
+    M = np.hstack([np.asarray(R, dtype=float), np.asarray(T, dtype=float)[:, None]])
+    trsf.SetValues(*[float(x) for x in M.ravel()])
+    return BRepBuilderAPI_Transform(shape, trsf, True).Shape()
+
+
+def test_rigid_motion_turns_the_closing_directions_across_a_boss_with_the_part(tmp_path):
+    """A boss off the part's centre: the closing directions across it are counted from
+    the direction towards the centroid, so a rigid motion gives the same candidates,
+    moved, and the same plan (contacts._reference).  Coordinates agree within 0.01 mm
+    and scores within 1e-4: OCCT tessellates the circle where the boss meets the plate
+    a little differently in the moved frame, so the plate's top face moves by ~1e-3 mm."""
+    pytest.importorskip("OCP")
+    from scipy.spatial.transform import Rotation
+    from test_step_reader import write_step
+
+    R = Rotation.from_euler("zyx", [30, 25, 40], degrees=True).as_matrix()
+    T = np.array([12.0, -30.0, 7.5])
+    a_part = read_part(write_step(_boss_on_plate(), tmp_path / "a.step"))
+    b_part = read_part(write_step(_boss_on_plate(R, T), tmp_path / "b.step"))
+    bottom = next(f.name for f in a_part.faces if f.kind == "plane" and f.normal[2] < -0.99)
+    a, b = _run(a_part, bottom), _run(b_part, bottom)
+    assert sum(c.kind == "cylinder" for c in a.candidates) == 4
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = R, T
+    assert_same_plan(a, b, M)
 
 
 def _move_flat_text(text: str, R, T) -> str:

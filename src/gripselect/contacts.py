@@ -3,8 +3,11 @@
 ``cylinder`` — across one outer cylinder's diameter: two line contacts on opposite sides
 of the cylinder, the closing axis perpendicular to the cylinder's axis.  The closing
 direction is free about the axis; candidates are made every 45° (4 per face), counted
-from the first part axis (z, then y, then x) not parallel to the cylinder, so a shaft
-lying along a part axis gets the horizontal and vertical diameters.
+from a direction the part's geometry gives (towards its centroid, else along its largest
+side face; see ``_reference``), so that they turn with the part.  A solid of revolution
+counts from the first part axis (z, then y, then x) not parallel to the cylinder, so a
+shaft lying along a part axis gets the horizontal and vertical diameters; lying on its
+side, it rolls to the nearest of those directions (``world._snap_roll``).
 
 ``cylinder-plane`` — a planar face against the far side of an outer cylinder whose axis
 is parallel to the plane: a patch on the plane, a line on the cylinder.
@@ -36,7 +39,38 @@ LINE_WIDTH = 0.5
 CYLINDER_DIRECTIONS = 4
 
 
-def _reference(axis: np.ndarray) -> np.ndarray:
+#: a centroid nearer a cylinder's axis than this fraction of the part's size counts as on it
+ON_AXIS_FRACTION = 0.02
+
+
+def _reference(axis: np.ndarray, part: Part | None = None, origin: np.ndarray | None = None) -> np.ndarray:
+    """The direction (⟂ ``axis``) the closing directions about a cylinder are counted from.
+
+    Taken from the part's own geometry, so that it turns with the part (a rigid motion
+    of the part gives the same candidates, moved):
+
+    1. towards the part's centroid from the axis, when the centroid is off the axis by
+       more than ON_AXIS_FRACTION of the part's size (a boss on a plate, a pin on a lever);
+    2. else along the normal of the largest planar face not square to the axis (a flat
+       on a shaft, a flange's side; equal areas: the first such face);
+    3. else (a solid of revolution about this axis, where every direction is the same
+       by symmetry): the first part axis (z, then y, then x) not parallel to the axis.
+    """
+    axis = unit(axis)
+    if part is not None and origin is not None:
+        off = np.asarray(part.centroid, dtype=float) - np.asarray(origin, dtype=float)
+        off = off - axis * float(off @ axis)
+        if float(np.linalg.norm(off)) > ON_AXIS_FRACTION * part.radius:
+            return unit(off)
+        best, best_area = None, 0.0
+        for f in part.planar_faces:
+            n = np.asarray(f.normal, dtype=float)
+            p = n - axis * float(n @ axis)
+            area = float(f"{f.area:.6g}")
+            if float(np.linalg.norm(p)) > 0.5 and area > best_area:
+                best, best_area = p, area
+        if best is not None:
+            return unit(best)
     for e in (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])):
         p = e - axis * float(e @ axis)
         if np.linalg.norm(p) > 0.5:
@@ -140,7 +174,7 @@ def _across(part: Part, f: Face, tol: Tolerances) -> list[dict]:
     from .raycast import ray_caster
 
     axis, origin, r = unit(f.axis), np.asarray(f.origin), float(f.radius)
-    ref = _reference(axis)
+    ref = _reference(axis, part, origin)
     other = np.cross(axis, ref)
     out = []
     ray = None

@@ -129,20 +129,20 @@ def stable_poses(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES) -> lis
         if len(faces) == 1 and planar:
             best = np.asarray(planar[0].normal)
         elif len(faces) == 1 and part.face(faces[0]).kind == "cylinder":
-            best = _snap_roll(part.face(faces[0]), best)
+            best = _snap_roll(part, part.face(faces[0]), best)
         out.append(StablePose(down=readonly(best), probability=total, faces=faces))
     out.sort(key=lambda sp: (-round(sp.probability, 9), sp.faces))
     return out
 
 
-def _snap_roll(face, down: np.ndarray) -> np.ndarray:
+def _snap_roll(part, face, down: np.ndarray) -> np.ndarray:
     """A part lying on a cylinder can roll: take, of the directions the cylinder
     candidates use (every 45° about the axis, see contacts.py), the one nearest
     ``down``, so that one of those candidates closes horizontally."""
     from .contacts import CYLINDER_DIRECTIONS, _reference
 
     axis = unit(face.axis)
-    ref = _reference(axis)
+    ref = _reference(axis, part, np.asarray(face.origin))
     other = np.cross(axis, ref)
     options = []
     for k in range(2 * CYLINDER_DIRECTIONS):

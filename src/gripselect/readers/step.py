@@ -54,9 +54,11 @@
 6. **Mesh** by ``BRepMesh_IncrementalMesh`` with
 
    - linear deflection ``max(LINEAR_DEFLECTION_MIN_MM, LINEAR_DEFLECTION_REL × d)``,
-     ``d`` the bounding-box diagonal: 0.05 % of the part's size (0.05 mm for a 100 mm
-     diagonal, 0.58 mm for NIST CTC-02's 1.17 m) and never below 0.01 mm (the default
-     linear tolerance; finer buys nothing);
+     ``d`` the diagonal of the box with the part's volume and inertia,
+     ``sqrt(6 trace(I) / V)`` (a box's own diagonal; unlike the bounding box's, the
+     same in any frame, so a turned part is meshed the same): 0.05 % of the part's
+     size (0.05 mm for a 100 mm diagonal) and never below 0.01 mm (the default linear
+     tolerance; finer buys nothing);
    - angular deflection ``ANGULAR_DEFLECTION_RAD`` = 0.25 rad (≈ 14°): at least 26
      segments per full circle, so a hole's polygon has at most ≈ 1 % less area than
      the circle (overlap areas of planar contacts are computed from these polygons)
@@ -358,7 +360,7 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     t_read = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    data = _analyse(chosen, src, warnings, tolerances, invalid=invalid)
+    data = _analyse(chosen, src, warnings, tolerances, mass=mass, invalid=invalid)
     t_faces = time.perf_counter() - t1
     tri = data["vertices"][data["triangles"]]
     mesh_volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
@@ -1150,9 +1152,13 @@ def _check_solid(solid, src: str, warnings: list[str], tol: Tolerances):
 # -- faces, loops, mesh ----------------------------------------------------------------------------
 
 
-def _linear_deflection(solid) -> float:
-    box = _bbox(solid)
-    diag = float(np.linalg.norm(box[1] - box[0])) if box is not None else 0.0
+def _linear_deflection(mass: MassProperties) -> float:
+    """The mesh's linear deflection from the part's size: the diagonal of the box with
+    the part's volume and inertia, sqrt(6 · trace(I) / V) (a box's own diagonal).  Not
+    the bounding box's, which grows when the part is turned: the same part must be
+    meshed the same in any frame (docs/limits.md, rigid motions)."""
+    volume, trace = float(mass.volume), float(np.trace(mass.inertia))
+    diag = math.sqrt(6.0 * trace / volume) if volume > 0 and trace > 0 else 0.0
     return max(LINEAR_DEFLECTION_MIN_MM, LINEAR_DEFLECTION_REL * diag)
 
 
@@ -1183,7 +1189,7 @@ class _UnionFind:
                 self.parent[ra] = rb
 
 
-def _analyse(solid, src: str, warnings: list[str], tol: Tolerances, *, invalid: bool = False) -> dict:
+def _analyse(solid, src: str, warnings: list[str], tol: Tolerances, *, mass: MassProperties, invalid: bool = False) -> dict:
     """Faces, loops, the merged mesh, entities and counts of a checked solid.
 
     invalid : BRepCheck still finds the solid invalid; then a mesh that does not close
@@ -1198,7 +1204,7 @@ def _analyse(solid, src: str, warnings: list[str], tol: Tolerances, *, invalid: 
     edge_uses = _edge_uses(solid, emap)
 
     BRepTools.Clean_s(solid)
-    deflection = _linear_deflection(solid)
+    deflection = _linear_deflection(mass)
     with _captured_messages():
         # not in parallel in a forked child: OCCT's thread pool, made before the fork,
         # has no threads there, and the mesher would wait for them forever
