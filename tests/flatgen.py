@@ -143,3 +143,50 @@ def prism(profile, height: float, *, holes=(), name: str = "prism", rotation=Non
 def box(a: float, b: float, c: float, *, name: str = "box", **motion) -> str:
     """An a (x) × b (y) × c (z) box at the origin (then moved by ``motion``)."""
     return prism([(0, 0), (a, 0), (a, c), (0, c)], b, name=name, **motion)
+
+
+def round_bar(radius: float, length: float, *, name: str = "bar") -> str:
+    """A round bar (a boss) along +z from the origin: one outer cylinder and two end caps,
+    written with the CYLINDER/CIRCLE extension (f1 the cylinder, f2 the bottom, f3 the top)."""
+    r, h = f"{radius:g}", f"{length:g}"
+    return f"""/PART MODEL
+/HEADER
+  PART_NAME = '{name}' .
+/END_HEADER
+/TOPOLOGY
+/SHELLS
+  s1; f1, f2, f3 .
+/END_SHELLS
+/FACES
+  f1; loop1, loop2; S1 + .
+  f2; loop3; S2 + .
+  f3; loop4; S3 + .
+/END_FACES
+/LOOPS
+  loop1; e1 + .
+  loop2; e2 + .
+  loop3; e1 - .
+  loop4; e2 + .
+/END_LOOPS
+/EDGES
+  e1; v1, v1; C1 + .
+  e2; v2, v2; C2 + .
+/END_EDGES
+/END_TOPOLOGY
+/GEOMETRY
+/SURFACES
+  S1; CYLINDER; 0, 0, 0; 0, 0, 1; {r}; OUT .
+  S2; PLANE; 0, 0, -1; 0 .
+  S3; PLANE; 0, 0, 1; {h} .
+/END_SURFACES
+/CURVES
+  C1; CIRCLE; 0, 0, 0; 0, 0, 1; {r} .
+  C2; CIRCLE; 0, 0, {h}; 0, 0, 1; {r} .
+/END_CURVES
+/POINTS
+  P1; {r}, 0, 0 .
+  P2; {r}, 0, {h} .
+/END_POINTS
+/END_GEOMETRY
+/END_MODEL
+"""

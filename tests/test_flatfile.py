@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flatgen import box, prism
+from flatgen import box, prism, round_bar
 from gripselect.errors import ReadError
 from gripselect.readers import read_part
 from gripselect.readers.flatfile import parse_flat, read_flat
@@ -118,48 +118,8 @@ def test_plate_with_hole_areas_and_volume():
 
 
 def test_boss_is_convex_cylinder(tmp_path):
-    # a round bar (boss) of radius 6 and length 10 along z, written by hand
-    text = f"""/PART MODEL
-/HEADER
-  PART_NAME = 'bar' .
-/END_HEADER
-/TOPOLOGY
-/SHELLS
-  s1; f1, f2, f3 .
-/END_SHELLS
-/FACES
-  f1; loop1, loop2; S1 + .
-  f2; loop3; S2 + .
-  f3; loop4; S3 + .
-/END_FACES
-/LOOPS
-  loop1; e1 + .
-  loop2; e2 + .
-  loop3; e1 - .
-  loop4; e2 + .
-/END_LOOPS
-/EDGES
-  e1; v1, v1; C1 + .
-  e2; v2, v2; C2 + .
-/END_EDGES
-/END_TOPOLOGY
-/GEOMETRY
-/SURFACES
-  S1; CYLINDER; 0, 0, 0; 0, 0, 1; 6; OUT .
-  S2; PLANE; 0, 0, -1; 0 .
-  S3; PLANE; 0, 0, 1; 10 .
-/END_SURFACES
-/CURVES
-  C1; CIRCLE; 0, 0, 0; 0, 0, 1; 6 .
-  C2; CIRCLE; 0, 0, 10; 0, 0, 1; 6 .
-/END_CURVES
-/POINTS
-  P1; 6, 0, 0 .
-  P2; 6, 0, 10 .
-/END_POINTS
-/END_GEOMETRY
-/END_MODEL
-"""
+    # a round bar (boss) of radius 6 and length 10 along z
+    text = round_bar(6, 10)
     part = read_text(tmp_path, text, units="mm")
     cyl = part.face("f1")
     assert cyl.kind == "cylinder" and cyl.convex is True

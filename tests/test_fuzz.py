@@ -33,7 +33,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from flatgen import box as flat_box, prism as flat_prism
+from flatgen import box as flat_box, prism as flat_prism, round_bar
 from fuzzkit import (
     CORPUS,
     MESH_SUFFIX,
@@ -197,47 +197,7 @@ _FLAT_KEYWORDS = ["PLANE", "CYLINDER", "CIRCLE", "LINE", "OUT", "IN", "+", "-", 
                   "/EDGES", "/SURFACES", "/POINTS", "/CURVES", "/HEADER", "/END_MODEL", "PART_NAME", "=", "'"]
 _FLAT_NAMES = r"\b(?:loop|[fesSCPv])\d+\b"
 
-_BOSS = """/PART MODEL
-/HEADER
-  PART_NAME = 'bar' .
-/END_HEADER
-/TOPOLOGY
-/SHELLS
-  s1; f1, f2, f3 .
-/END_SHELLS
-/FACES
-  f1; loop1, loop2; S1 + .
-  f2; loop3; S2 + .
-  f3; loop4; S3 + .
-/END_FACES
-/LOOPS
-  loop1; e1 + .
-  loop2; e2 + .
-  loop3; e1 - .
-  loop4; e2 + .
-/END_LOOPS
-/EDGES
-  e1; v1, v1; C1 + .
-  e2; v2, v2; C2 + .
-/END_EDGES
-/END_TOPOLOGY
-/GEOMETRY
-/SURFACES
-  S1; CYLINDER; 0, 0, 0; 0, 0, 1; 12; OUT .
-  S2; PLANE; 0, 0, -1; 0 .
-  S3; PLANE; 0, 0, 1; 30 .
-/END_SURFACES
-/CURVES
-  C1; CIRCLE; 0, 0, 0; 0, 0, 1; 12 .
-  C2; CIRCLE; 0, 0, 30; 0, 0, 1; 12 .
-/END_CURVES
-/POINTS
-  P1; 12, 0, 0 .
-  P2; 12, 0, 30 .
-/END_POINTS
-/END_GEOMETRY
-/END_MODEL
-"""
+_BOSS = round_bar(12, 30)
 
 _L = [(0, 0), (40, 0), (40, 10), (12, 10), (12, 25), (0, 25)]
 #: (text, units) — the cube in inches (as the AMRF's parts), the rest in mm for the test devices

@@ -30,6 +30,16 @@ MAX_FACES_HELP = "Refuse parts with more faces (default 200000, or GRIPSELECT_MA
 MAX_FILE_MB_HELP = "Refuse part files larger than this many MiB (default 512, or GRIPSELECT_MAX_FILE_MB; 0 = no limit)."
 
 
+# options shared by plan and batch (one definition: the same flag, default and help)
+GRIPPER_OPT = typer.Option(None, "--gripper", "-g", help="Gripper: a built-in name (see `gripselect devices`) or a device file.")
+VISE_OPT = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a device file.")
+SETUP_OPT = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities.")
+APPROACH_STEP_OPT = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis.")
+TABLE_CLEARANCE_OPT = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table.")
+MAX_FACES_OPT = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP)
+MAX_FILE_MB_OPT = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP)
+
+
 def _limits(max_faces: Optional[int], max_file_mb: Optional[float]):
     """The reading limits: the environment's (or the defaults), overridden by the options."""
     from .limits import Limits
@@ -75,8 +85,8 @@ def inspect(
     solid: Optional[int] = typer.Option(None, "--solid", help="Which solid of a multi-solid CAD file (1-based)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
     faces: bool = typer.Option(False, "--faces", help="With --json, list every face."),
-    max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
-    max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
+    max_faces: Optional[int] = MAX_FACES_OPT,
+    max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
 ) -> None:
     """Read a part and print the PARSER and FACER rows: entity counts, faces by kind and orientation."""
     from .readers import read_part
@@ -98,9 +108,9 @@ def inspect(
 @_guard
 def plan(
     part: Path = typer.Argument(..., help="Part file."),
-    gripper: Optional[str] = typer.Option(None, "--gripper", "-g", help="Gripper: a built-in name (see `gripselect devices`) or a device file."),
-    vise: Optional[str] = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a device file."),
-    setup: Optional[Path] = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities."),
+    gripper: Optional[str] = GRIPPER_OPT,
+    vise: Optional[str] = VISE_OPT,
+    setup: Optional[Path] = SETUP_OPT,
     rest_on: Optional[str] = typer.Option(None, "--rest-on", help="What lies on the table: a face (f4), the part-frame direction pointing down (-z, 0,0,-1), auto (the most probable stable pose) or all (plan for every stable pose)."),
     expose: List[str] = typer.Option([], "--expose", help="An entity the vise must leave exposed: face fN, surface SN or edge eN. Repeat for more."),
     scoring: str = typer.Option("default", "--scoring", help="Goodness index: default (holding margin, contact, centring, clearance), robust (default under grasp noise) or seed (the thesis' 1/distance to the centroid)."),
@@ -109,8 +119,8 @@ def plan(
     as_json: bool = typer.Option(False, "--json", help="Print the plan as JSON (schema gripselect.plan/1)."),
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="Also write the JSON plan to this file."),
     moveit: Optional[Path] = typer.Option(None, "--moveit", help="Write the selected grasps as moveit_msgs/Grasp-shaped JSON (metres)."),
-    approach_step: float = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis."),
-    table_clearance: float = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table."),
+    approach_step: float = APPROACH_STEP_OPT,
+    table_clearance: float = TABLE_CLEARANCE_OPT,
     geometry: bool = typer.Option(True, "--geometry/--no-geometry", help="Concrete poses with finger, table, vise and interference checks (--no-geometry: the thesis' filters only)."),
     material: Optional[str] = typer.Option(None, "--material", help="Part material for its mass: aluminium (default), steel, stainless, brass, titanium, abs, … (see docs/mechanics.md)."),
     density: Optional[float] = typer.Option(None, "--density", help="Part density in kg/m³ (overrides --material)."),
@@ -119,8 +129,8 @@ def plan(
     verify: bool = typer.Option(False, "--verify", help="Check the best grasps in a MuJoCo lift-and-shake simulation."),
     top: int = typer.Option(1, "--top", min=1, help="With --verify: how many of the best grips to simulate."),
     posing: str = typer.Option("auto", "--posing", help="Which candidates get concrete poses: auto (all when few pass the coarse filters, else best first), all (every one: each lists its poses and failures) or best (best first, stop once nothing unposed can beat the selection; same selection, faster)."),
-    max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
-    max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
+    max_faces: Optional[int] = MAX_FACES_OPT,
+    max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
 ) -> None:
     """Plan the grip and the clamp for a part: the thesis' five stages, with every candidate's failures."""
     from .planner import plan as run_plan
@@ -226,21 +236,21 @@ def batch(
     memory_limit: float = typer.Option(4096.0, "--memory-limit", min=0.0, help="MiB of address space per worker (RLIMIT_AS, includes ≈1.2 GiB of libraries); 0 = no limit."),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Plan again the parts whose record in the output is error, timeout, memory or crashed."),
     show_progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar on stderr."),
-    gripper: Optional[str] = typer.Option(None, "--gripper", "-g", help="Gripper: a built-in name (see `gripselect devices`) or a device file."),
-    vise: Optional[str] = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a device file."),
-    setup: Optional[Path] = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities."),
+    gripper: Optional[str] = GRIPPER_OPT,
+    vise: Optional[str] = VISE_OPT,
+    setup: Optional[Path] = SETUP_OPT,
     rest_on: Optional[str] = typer.Option(None, "--rest-on", help="What lies on the table: a face, a direction (-z), auto or all (as for plan)."),
     expose: List[str] = typer.Option([], "--expose", help="An entity the vise must leave exposed. Repeat for more."),
     scoring: str = typer.Option("default", "--scoring", help="Goodness index: default, robust or seed."),
     units: Optional[str] = typer.Option(None, "--units", help=UNITS_HELP),
-    approach_step: float = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis."),
-    table_clearance: float = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table."),
+    approach_step: float = APPROACH_STEP_OPT,
+    table_clearance: float = TABLE_CLEARANCE_OPT,
     geometry: bool = typer.Option(True, "--geometry/--no-geometry", help="Concrete poses with finger, table, vise and interference checks."),
     material: Optional[str] = typer.Option(None, "--material", help="Part material for its mass (as for plan)."),
     density: Optional[float] = typer.Option(None, "--density", help="Part density in kg/m³ (overrides --material)."),
     posing: str = typer.Option("auto", "--posing", help="Posing of the candidates: auto, all (every candidate posed) or best (best first, stop when nothing can beat the selection)."),
-    max_faces: Optional[int] = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP),
-    max_file_mb: Optional[float] = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP),
+    max_faces: Optional[int] = MAX_FACES_OPT,
+    max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
     from rich.console import Console
