@@ -304,7 +304,7 @@ def measure(path: Path, opts, *, units: str | None = None, tracemalloc: bool = F
         if tracemalloc:
             cmd.append("--tracemalloc")
         if profile:
-            cmd.append("--profile")
+            cmd += ["--profile", str(path)]  # the child reads it as a flag
         if staged:
             cmd += ["--staged", "--cap", str(cap)]
         if opts.verify:

@@ -311,3 +311,33 @@ def test_step_corpus_part(tmp_path, shared_parts):
     assert recs[part.name]["plan"]["part"]["format"] == "step"
     assert set(recs[part.name]["timings_s"]) >= {"read", "faces", "extract", "filter", "score", "select"}
     assert s.planned == 2
+
+
+def test_a_worker_killed_while_idle_is_replaced_not_blamed(tmp_path):
+    # found in review: liveness read Popen.returncode, which changes only once the
+    # process is reaped, so a dask thread's idle worker killed from outside (the OOM
+    # killer) looked alive, the next part's send failed, and every later part on that
+    # thread was recorded as crashed without having run
+    import signal
+    import time
+
+    from gripselect import batch
+
+    part = tmp_path / "good.flat"
+    part.write_text(box(1, 1, 3, name="good"))
+    task = {"id": 0, "path": str(part), "display": str(part), "sha256": file_sha256(part),
+            "options": SETTINGS.to_dict()}
+    limits = WorkerLimits(timeout_s=120, memory_mb=4096)
+    first = batch._dask_task(task, limits.to_dict(), False)
+    assert first["status"] == "ok", first
+    w = batch._local.worker
+    os.kill(w.proc.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 10
+    while w.alive and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not w.alive
+    again = batch._dask_task(dict(task, id=1), limits.to_dict(), False)
+    assert again["status"] == "ok", again
+    assert batch._local.worker is not w
+    batch._local.worker.stop()
+    batch._local.worker = None

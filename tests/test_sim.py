@@ -252,6 +252,47 @@ def test_cli_verify_bad_input(planned, tmp_path):
         read_plan_file(tmp_path / "missing.json")
 
 
+def test_cli_verify_refuses_openings_and_grippers_it_cannot_simulate(planned, tmp_path):
+    part, plan_json = planned
+    doc = json.loads(plan_json.read_text())
+
+    def run_with(edit, name):
+        d = json.loads(json.dumps(doc))
+        edit(d)
+        f = tmp_path / name
+        f.write_text(json.dumps(d))
+        return runner.invoke(app, ["verify", str(part), str(f), "--units", "mm"])
+
+    def pose(d):
+        return d["selection"]["grip"]["pose"]
+
+    # an opening past the gripper's travel (85 mm), a pre-opening below the opening
+    r = run_with(lambda d: pose(d).update(opening_mm=120.0), "wide.json")
+    assert r.exit_code == 2 and "the grasp closes to 120 mm, outside test-gripper's opening range 0–85 mm" in r.stderr
+    r = run_with(lambda d: pose(d).update(pre_opening_mm=1.0), "pre.json")
+    assert r.exit_code == 2 and "pre_opening_mm 1.0 is not between the grasp's opening" in r.stderr
+    # a damaged gripper description: a negative pad, a NaN friction
+    r = run_with(lambda d: d["devices"]["gripper"].update(pad_width=-20.0), "pad.json")
+    assert r.exit_code == 2 and "devices.gripper.pad_width is -20.0; expected a finite size" in r.stderr
+    r = run_with(lambda d: d["devices"]["gripper"].update(friction=float("nan")), "mu.json")
+    assert r.exit_code == 2 and "devices.gripper.friction is nan" in r.stderr
+
+
+def test_a_damaged_cache_entry_is_decomposed_again(tmp_path):
+    from gripselect.readers.flatfile import parse_flat
+
+    bracket = parse_flat(prism([(0, 0), (50, 0), (50, 8), (8, 8), (8, 40), (0, 40)], 30), units="mm")
+    pieces, how = convex_pieces(bracket)
+    assert how == "shell"
+    (entry,) = (tmp_path / "cache" / "shell").glob("*.npz")
+    for damage in (b"", entry.read_bytes()[:100]):  # empty (EOFError), truncated (BadZipFile)
+        entry.write_bytes(damage)
+        again, how = convex_pieces(bracket)
+        assert how == "shell" and all(np.array_equal(a, b) for a, b in zip(pieces, again))
+        assert convex_pieces(bracket)[1] == "shell (cache)"  # and the entry was written anew
+    assert not list((tmp_path / "cache" / "shell").glob("*.tmp"))
+
+
 def test_verification_table_renders():
     from rich.console import Console
 

@@ -443,9 +443,7 @@ def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
         from .limits import Limits
 
         read_kwargs["limits"] = Limits.from_env().with_overrides(max_faces=s.max_faces, max_file_mb=s.max_file_mb)
-    kwargs.update(read_kwargs)
-    if s.posing != "auto":  # the planner's default; older planners have no such argument
-        kwargs["posing"] = s.posing
+    kwargs.update(read_kwargs, posing=s.posing)
     if rest is None and s.setup is not None:
         from .devices import load_setup
 
@@ -595,10 +593,16 @@ class _Worker:
                 [sys.executable, "-c", code], pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL, stderr=log, start_new_session=True, close_fds=True,
             )
+        except BaseException:
+            parent_sock.close()
+            try:
+                os.unlink(self.log_path)
+            except OSError:
+                pass
+            raise
         finally:
             log.close()
             child_sock.close()
-        self.sock = parent_sock
         self.conn = Connection(os.dup(parent_sock.fileno()))
         parent_sock.close()
         self.started = time.monotonic()
@@ -743,7 +747,9 @@ class _Worker:
 
     @property
     def alive(self) -> bool:
-        return self.proc.returncode is None and not self.conn.closed
+        # poll(): returncode changes only once the process is reaped, and an idle worker
+        # killed from outside (the out-of-memory killer) is reaped by no one else
+        return self.proc.poll() is None and not self.conn.closed
 
 
 # -- backends ----------------------------------------------------------------------------------------
@@ -755,9 +761,11 @@ def _local_pool(tasks: Sequence[dict], jobs: int, limits: WorkerLimits, cad: boo
 
     pending = deque(tasks)
     n = max(1, min(jobs, len(tasks)))
-    workers: list[_Worker] = [_Worker(limits, cad) for _ in range(n)]
+    workers: list[_Worker] = []
     start_failures = 0
     try:
+        for _ in range(n):  # inside the try: if one cannot start, the others are cleaned up
+            workers.append(_Worker(limits, cad))
         while pending or any(w.task is not None for w in workers):
             for i, w in enumerate(workers):
                 if w.ready and w.task is None and pending:
@@ -825,12 +833,20 @@ def _dask_task(task: dict, limits: dict, cad: bool) -> dict:
     """A dask task: plan one part in this dask worker's own gripselect worker process
     (one per dask worker thread, kept between tasks, replaced when it dies or overruns)."""
     lim = WorkerLimits(**limits)
-    w = getattr(_local, "worker", None)
-    if w is None or not w.alive or w.limits != lim:
-        if w is not None:
+    for attempt in (1, 2):
+        w = getattr(_local, "worker", None)
+        if w is None or not w.alive or w.limits != lim:
+            if w is not None:
+                w.kill()
+            w = _local.worker = _Worker(lim, cad)
+        try:
+            reply = w.run(task)
+            break
+        except OSError:  # the worker died between the check and the send: the part never ran
             w.kill()
-        w = _local.worker = _Worker(lim, cad)
-    reply = w.run(task)
+            _local.worker = None
+            if attempt == 2:
+                raise
     reply["worker"] = f"{w.host}:{w.pid}"
     if not w.alive:
         _local.worker = None

@@ -82,17 +82,20 @@ def default_placement(part):
     return place(part, np.asarray(best.down), probability=best.probability)
 
 
-def analytic_force(part, candidate, pose, gripper, density: float, up, acceleration: float) -> float | None:
+def analytic_force(part, candidate, pose, gripper, density: float, up, acceleration: float,
+                   friction: float | None = None) -> float | None:
     """The per-pad force (N) that just holds the part against gravity plus
     ``acceleration`` (m/s², worst direction) by :func:`gripselect.mechanics.holding`,
-    for a pose with contact patches; None without them."""
+    with μ ``friction`` (default the gripper's), for a pose with contact patches;
+    None without them."""
+    from ..constraints import part_mass
     from ..mechanics import holding
 
     patches = getattr(pose, "patches", None)
     if not patches or any(p is None or p.is_empty for p in patches):
         return None
-    mass = float(part.volume) * 1e-9 * float(density)
-    h = holding(tuple(patches), candidate.contact2part, part.centroid, mass, friction=gripper.friction,
+    mu = gripper.friction if friction is None else float(friction)
+    h = holding(tuple(patches), candidate.contact2part, part.centroid, part_mass(part, density), friction=mu,
                 force=gripper.grip_force, up=up, acceleration=acceleration)
     return float(h.force_needed) if math.isfinite(h.force_needed) else None
 
@@ -138,7 +141,7 @@ def verify_plan(plan, top: int = 1, *, settings: SimSettings = DEFAULT_SETTINGS,
     for cid, index in grasps:
         pose = plan.grips[cid - 1].poses[index]
         needed = analytic_force(plan.part, plan.candidate(cid), pose, gripper, plan.setup.density, placement.up,
-                                settings.shake_accel)
+                                settings.shake_accel, friction)
         out.append(sim.run(pose.gripper2part, opening=pose.opening, pre_opening=pose.pre_opening, force=force,
                            friction=friction, candidate=cid, pose=index, force_needed=needed,
                            faces=plan.candidate(cid).faces))

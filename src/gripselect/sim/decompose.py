@@ -159,8 +159,8 @@ def collision_pieces(part, *, method: str | None = None, use_cache: bool = True)
             with np.load(path) as data:
                 n = int(data["count"])
                 return Pieces(tuple(np.array(data[f"piece{i}"]) for i in range(n)), np.array(data["faces"]), f"{method} (cache)")
-        except (OSError, KeyError, ValueError):
-            pass  # a damaged entry: decompose again
+        except Exception:  # a damaged entry (empty: EOFError; truncated: BadZipFile; …): decompose again
+            pass
     if method == "shell":
         pieces, faces = shell_pieces(part)
     else:
@@ -379,6 +379,7 @@ def _coacd(vertices: np.ndarray, triangles: np.ndarray) -> list[np.ndarray]:
 
 
 def _store(path: Path, pieces: list[np.ndarray], faces: np.ndarray) -> None:
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {f"piece{i}": p for i, p in enumerate(pieces)}
@@ -386,5 +387,12 @@ def _store(path: Path, pieces: list[np.ndarray], faces: np.ndarray) -> None:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, count=np.array(len(pieces)), faces=np.asarray(faces, dtype=np.int64), **arrays)
         os.replace(tmp, path)  # atomic: concurrent runs never read half a file
+        tmp = None
     except OSError:
         pass  # an unwritable cache only costs time
+    finally:
+        if tmp is not None:  # a failed write leaves no stray temporary file
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass

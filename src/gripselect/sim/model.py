@@ -80,6 +80,15 @@ def _quat_wxyz(rot: np.ndarray) -> np.ndarray:
     return q
 
 
+def _quiet_mujoco(mujoco) -> None:
+    """MuJoCo's warnings go to MUJOCO_LOG.TXT in the working directory (and stderr)
+    unless a handler takes them: the verdicts read the warning counters instead
+    (``mjData.warning``), so they are dropped here."""
+    if not getattr(_quiet_mujoco, "done", False):
+        mujoco.set_mju_user_warning(lambda message: None)
+        _quiet_mujoco.done = True
+
+
 def _smooth(x):
     """Minimum-jerk 0 → 1 on x in [0, 1] (clipped)."""
     x = np.clip(x, 0.0, 1.0)
@@ -137,6 +146,8 @@ class GraspSim:
 
         from .decompose import Pieces, collision_pieces
 
+        _quiet_mujoco(mujoco)
+
         t0 = time.perf_counter()
         self.part = part
         self.gripper = gripper
@@ -178,6 +189,9 @@ class GraspSim:
         self._geom_group[body == self._hand] = 4
         self._centroid = np.asarray(part.centroid, dtype=float) * MM
         self._badqacc = int(mujoco.mjtWarning.mjWARN_BADQACC)  # a huge or non-finite acceleration
+        # the arena or the contact buffer ran out: MuJoCo drops that step's constraints
+        # (the part falls through the fingers), so the step says nothing about the grasp
+        self._full = (int(mujoco.mjtWarning.mjWARN_CNSTRFULL), int(mujoco.mjtWarning.mjWARN_CONTACTFULL))
         self._hull_geom = name(mujoco.mjtObj.mjOBJ_GEOM, "hull")
         self._piece_geoms = np.array([name(mujoco.mjtObj.mjOBJ_GEOM, f"piece{i}") for i in range(len(self.pieces))], dtype=int)
         self._piece_corners = [np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
@@ -326,13 +340,16 @@ class GraspSim:
         g2w = compose(self.part2world, gripper2part)
         rot = g2w[:3, :3]
         self._select_pieces(gripper2part, pre, faces)
-        m.body_pos[self._hand] = g2w[:3, 3] * MM
+        # the part stands on the table by its pieces' lowest point (pieces may lie a little
+        # off the mesh's surface); the hand moves with it, so the grasp stays the planned one
+        p2w = self.part2world
+        lowest = min(float((p @ p2w[:3, :3].T + p2w[:3, 3])[:, 2].min()) for p in self.pieces)
+        drop = np.array([0.0, 0.0, lowest])
+        m.body_pos[self._hand] = (g2w[:3, 3] - drop) * MM
         m.body_quat[self._hand] = _quat_wxyz(rot)
         # -- initial state: the part where it rests, the hand backed off, the fingers open
         mujoco.mj_resetData(m, d)
-        p2w = self.part2world
-        lowest = min(float((p @ p2w[:3, :3].T + p2w[:3, 3])[:, 2].min()) for p in self.pieces)
-        d.qpos[self._part_qpos:self._part_qpos + 3] = (p2w[:3, 3] - np.array([0.0, 0.0, lowest])) * MM
+        d.qpos[self._part_qpos:self._part_qpos + 3] = (p2w[:3, 3] - drop) * MM
         d.qpos[self._part_qpos + 3:self._part_qpos + 7] = _quat_wxyz(p2w[:3, :3])
         back = min(s.approach_mm, g.approach) * MM
         d.qpos[self._hand_qpos[2]] = -back
@@ -441,6 +458,10 @@ class GraspSim:
         d, s = self.data, self.settings
         if d.warning[self._badqacc].number > 0 or not (np.isfinite(d.qacc).all() and np.isfinite(d.qpos).all()):
             w.fail, w.stop = ("unstable", name, "the simulation diverged (non-finite accelerations)"), True
+            return True
+        if any(d.warning[i].number > 0 for i in self._full):
+            w.fail, w.stop = ("unstable", name, f"MuJoCo ran out of constraint memory ({len(self.pieces)} collision "
+                                                "pieces): it dropped contacts, so the step is no verdict"), True
             return True
         if name in ("settle", "approach", "close"):
             pairs = self._pairs()

@@ -81,9 +81,18 @@ def plan_gripper(doc: dict, override=None, where: str = "plan"):
             for n in names:
                 if n not in ("name", "description", "source"):
                     values[n] = float(values[n])
-            return Gripper(**values)
+            rebuilt = Gripper(**values)
         except (TypeError, ValueError):
             pass
+        else:
+            from ..devices import _check_relations
+
+            for n, v in values.items():
+                if isinstance(v, float) and not (math.isfinite(v) and v >= 0):
+                    raise PlanFileError(f"{where}: devices.gripper.{n} is {v!r}; expected a finite size, force or "
+                                        "coefficient ≥ 0 (or give the gripper with --gripper)")
+            _check_relations(rebuilt, f"{where}: devices.gripper")
+            return rebuilt
     name = desc.get("name")
     if not isinstance(name, str):
         raise PlanFileError(f"{where}: devices.gripper has no name; give the gripper with --gripper")
@@ -143,6 +152,19 @@ def plan_file_grasps(doc: dict, top: int = 1, where: str = "plan") -> list[PlanG
     return out[:top]
 
 
+def _check_opening(x: PlanGrasp, g, where: str) -> None:
+    """The grasp's openings must be ones the gripper can make (a plan made for another
+    gripper, or a damaged file, would start the fingers outside their travel)."""
+    tol = 1e-3
+    what = f"{where}: candidate {x.candidate}, pose {x.pose}"
+    if not (g.min_opening - tol <= x.opening <= g.max_opening + tol):
+        raise PlanFileError(f"{what}: the grasp closes to {x.opening:g} mm, outside {g.name}'s opening range "
+                            f"{g.min_opening:g}–{g.max_opening:g} mm")
+    if x.pre_opening is not None and not (math.isfinite(x.pre_opening) and x.opening - tol <= x.pre_opening <= g.max_opening + tol):
+        raise PlanFileError(f"{what}: pre_opening_mm {x.pre_opening!r} is not between the grasp's opening "
+                            f"({x.opening:g} mm) and {g.name}'s largest ({g.max_opening:g} mm)")
+
+
 def _check_part(doc: dict, part, where: str) -> None:
     info = doc.get("part") or {}
     vol = info.get("volume_mm3")
@@ -181,6 +203,8 @@ def verify_plan_file(part_path, plan_path, *, top: int = 1, units: str | None = 
         placement = default_placement(part)
         part2world = np.asarray(placement.part2world)
         rest = f"{','.join(placement.faces) or placement.rest} (the most probable stable pose: the plan has none)"
+    for x in grasps:
+        _check_opening(x, g, where)
     sim = simulator(part, g, part2world, float(density), settings)
     results = [sim.run(x.gripper2part, opening=x.opening, pre_opening=x.pre_opening, candidate=x.candidate, pose=x.pose,
                        force_needed=x.force_needed, faces=x.faces or None) for x in grasps]
