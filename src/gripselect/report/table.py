@@ -174,7 +174,7 @@ def verification_table(results) -> Table:
     for i, r in enumerate(results, 1):
         verdict = Text("held", style="green") if r.held else Text(r.reason, style="red")
         t.add_row(str(i), "-" if r.candidate is None else f"#{r.candidate}", "-" if r.pose is None else str(r.pose), verdict,
-                  num(r.slip_mm), num(r.rotation_deg), num(r.force, "{:g}"), num(r.force_needed, "{:.1f}"))
+                  num(r.slip_mm), num(r.rotation_deg), num(r.force, "{:g}"), num(r.force_needed, "{:.3g}"))
         lines.append(f"{i}: {r.detail}")
     t.caption = "\n".join(lines) if lines else "no grasp to test: the plan has no feasible grip"
     return t
