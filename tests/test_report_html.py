@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from flatgen import prism
+from flatgen import box, prism
 from gripselect import plan
 from gripselect.cli import app
 from gripselect.report import validate
@@ -182,6 +182,22 @@ def test_png(tmp_path, cube_plan, bracket_plan):
         # grasp view: grip and clamp faces; clamp view: clamp and exposed faces
         assert left["grip"] > 1000 and left["clamp"] > 300, (name, left)
         assert right["clamp"] > 300 and right["exposed"] > 300, (name, right)
+
+
+def test_png_clamp_view_of_a_small_part_in_a_big_vise(tmp_path):
+    # a 12 × 10 × 8 mm block in a 200 mm vise whose jaws stand 31 mm high: drawn whole,
+    # the vise made the part a speck, hidden behind the near jaw (0 pixels of its exposed
+    # top); the view now shows the vise around the part (CLAMP_VIEW_MARGIN_MM), from
+    # higher up, through translucent jaws
+    from PIL import Image
+
+    path = tmp_path / "small.flat"
+    path.write_text(box(12, 10, 8, name="small"))
+    p = plan(path, gripper="robotiq-2f85", vise="orange-vise-ov6-200ds3", rest_on="-z", units="mm", expose=["f3"])
+    assert p.selection.clamp is not None and p.part.face("f3").normal[2] > 0.99
+    im = np.asarray(Image.open(write_png(p, tmp_path / "small.png", size=(1200, 560))).convert("RGB"))
+    right = _role_pixels(im[: int(0.9 * im.shape[0]), 600:])
+    assert right["exposed"] > 150, right
 
 
 def test_cli_plan_html_png_and_demo(tmp_path, monkeypatch):

@@ -36,6 +36,13 @@ from ..errors import UsageError
 __all__ = ["PALETTE", "ROLES", "ROLE_LABELS", "view_model", "html_report", "write_html", "write_png", "face_roles"]
 
 VIEW_SCHEMA = "gripselect.report-view/1"
+#: the picture's clamp view shows the vise this far (mm, at least the part's size) around the part
+CLAMP_VIEW_MARGIN_MM = 30.0
+#: the picture's vise jaws are this opaque when they stand higher than the part (it shows
+#: through the near one)
+JAW_ALPHA = 0.3
+#: camera elevation (°) of the clamp view when the part sits lower than the jaws' top
+CLAMP_LOW_PART_ELEV = 70.0
 
 #: Fixed colours (Okabe–Ito, colour-blind safe) for the part's faces by role, and muted,
 #: low-saturation colours for the devices so that they never look like a role.
@@ -234,6 +241,13 @@ CAMERA_WEIGHTS: dict[str, dict[str, float]] = {
 }
 
 
+def _elevated(cam: dict, elev: float) -> dict:
+    """The camera ``cam`` (same azimuth) raised to ``elev`` degrees."""
+    e, a = math.radians(elev), math.radians(cam["azim"])
+    d = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    return {"azim": cam["azim"], "elev": elev, "dir": [_f(x, 6) for x in d]}
+
+
 def _camera(normals: np.ndarray, areas: np.ndarray, roles: np.ndarray, above: bool, which: str) -> dict:
     """A view direction that shows as much as possible of each role's faces.
 
@@ -350,6 +364,9 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
         n2, a2 = _triangle_geometry(part, p2v)
         r2 = np.array(face_roles(plan, "clamp"), dtype=object)
         cameras["clamp"] = _camera(n2, a2, r2[tri_face] if len(tri_face) else np.array([]), above=True, which="clamp")
+        top = float(_transform(np.asarray(p2v), np.asarray(part.vertices, dtype=float))[:, 2].max())
+        if top < plan.setup.vise.grip_band:  # the part sits lower than the jaws: look down into the gap
+            cameras["clamp"] = _elevated(cameras["clamp"], CLAMP_LOW_PART_ELEV)
     else:
         cameras["clamp"] = {"azim": -45.0, "elev": 30.0, "dir": [0.612372, -0.612372, 0.5]}
 
@@ -696,7 +713,7 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
     polys : [(points (k, 3), rgb, alpha, normal, layer, depth shift (3,) or 0)]; layer 0 is what lies at or
         below the floor (table, vise bed, parallels: the camera is above it, so it hides
         nothing), layer 1 the part, pads and jaws, layer 2 the translucent fingers and
-        palm, drawn over everything (an x-ray view of the gripper).  Opaque closed
+        palm (and jaws higher than the part), drawn over everything (an x-ray view).  Opaque closed
         solids lose their back faces.
     segs : [(ends (2, 3), rgb, thick, (face a, face b))] the face boundaries.
     labels : [(point (3,), text)] names of the faces that have a role.
@@ -735,6 +752,12 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
     v = _transform(part2scene, verts)
     size = float(max(np.ptp(v, axis=0).max(), 1.0)) if len(v) else 1.0
     step = size / 6  # polygons are cut to this size so that the depth sort works
+    # the clamp view shows the vise around the part, not the whole vise: a 10 mm part
+    # in a 200 mm vise would be a speck (the grasp view shows the whole gripper)
+    window = None
+    if which == "clamp" and len(v):
+        margin = max(size, CLAMP_VIEW_MARGIN_MM)
+        window = (v.min(axis=0) - margin, v.max(axis=0) + margin)
     polys: list[tuple] = []
     tri = v[tris_idx] if len(tris_idx) else np.zeros((0, 3, 3))
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]) if len(tri) else np.zeros((0, 3))
@@ -766,8 +789,15 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
         q = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
         polys.append((q, _rgb(pal["table"]), 1.0, np.array([0.0, 0.0, 1.0]), 0, 0.0))
     if vise_boxes is not None:
-        add_boxes(vise_boxes, np.eye(4), lambda n: "jaw" if n.startswith("jaw") else "vise", lambda n: 1.0,
-                  lambda n: 1 if n.startswith("jaw") else 0)
+        if window is not None:
+            vise_boxes = _crop_boxes(vise_boxes, *window)
+        # jaws standing higher than the part would hide it: then they are drawn translucent
+        # over everything (as the fingers are), and the part shows through the near one
+        jaw_top = max((b[3] + b[6] / 2 for b in vise_boxes if b[0].startswith("jaw")), default=-math.inf)
+        low = len(v) > 0 and float(v[:, 2].max()) < jaw_top - 1e-6
+        jaw_alpha, jaw_layer = (JAW_ALPHA, 2) if low else (1.0, 1)
+        add_boxes(vise_boxes, np.eye(4), lambda n: "jaw" if n.startswith("jaw") else "vise",
+                  lambda n: jaw_alpha if n.startswith("jaw") else 1.0, lambda n: jaw_layer if n.startswith("jaw") else 0)
     if gripper2scene is not None:
         add_boxes(grip["gripper_boxes"], gripper2scene, lambda n: "pad" if n.startswith("pad") else "gripper",
                   lambda n: 1.0 if n.startswith("pad") else 0.45, lambda n: 1 if n.startswith("pad") else 2)
@@ -783,7 +813,20 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
             segs.append((seg, _rgb(pal["exposed"] if thick else pal["edge"]), thick, (int(a), int(b))))
     lp = _transform(part2scene, np.asarray(P["label_points"], dtype=float).reshape(-1, 3))
     labels = [(lp[k], name) for k, name in enumerate(P["faces"]) if roles[k] != "other"]
-    return {"polys": polys, "segs": segs, "labels": labels, "occluders": np.concatenate(occluders), "size": size}
+    return {"polys": polys, "segs": segs, "labels": labels, "occluders": np.concatenate(occluders), "size": size,
+            "window": window}
+
+
+def _crop_boxes(boxes, lo: np.ndarray, hi: np.ndarray) -> list:
+    """Axis-aligned boxes [name, cx, cy, cz, sx, sy, sz] cut to the box lo–hi (those
+    wholly outside left out)."""
+    out = []
+    for b in boxes:
+        c, half = np.asarray(b[1:4], dtype=float), np.asarray(b[4:7], dtype=float) / 2
+        a, z = np.maximum(c - half, lo), np.minimum(c + half, hi)
+        if np.all(z > a):
+            out.append([b[0], *((a + z) / 2).tolist(), *(z - a).tolist()])
+    return out
 
 
 def _visible(points: np.ndarray, d: np.ndarray, occluders: np.ndarray, start: float) -> np.ndarray:
@@ -806,6 +849,7 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
     orthographic), visible edges and labels on top (hidden ones removed by ray casting)."""
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
+    clip = scene.get("window") is not None
     light = d * 0.8 + np.array([0.0, 0.0, 0.6])
     light /= np.linalg.norm(light)
     polys = scene["polys"]
@@ -817,7 +861,7 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
         # opaque polygons get an edge in their own colour, to hide the seams between them
         edges = [c if c[3] >= 0.99 else (0.0, 0.0, 0.0, 0.0) for c in cols]
         ax.add_collection3d(Poly3DCollection([p[0] + p[5] for p in group], facecolors=cols, edgecolors=edges,
-                                             linewidths=0.7, zorder=1 + layer), autolim=False)
+                                             linewidths=0.7, zorder=1 + layer), autolim=False, axlim_clip=clip)
     size = scene["size"]
     # edges: cut in short pieces, keep those whose middle sees the camera
     pieces, colours, widths = [], [], []
@@ -836,7 +880,8 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
         keep.sort(key=lambda i: widths[i])
         if keep:
             ax.add_collection3d(Line3DCollection([pieces[i] for i in keep], colors=[colours[i] for i in keep],
-                                                 linewidths=[widths[i] for i in keep], zorder=2.5), autolim=False)
+                                                 linewidths=[widths[i] for i in keep], zorder=2.5), autolim=False,
+                                axlim_clip=clip)
     if scene["labels"]:
         pts = np.array([p for p, _ in scene["labels"]])
         seen = _visible(pts, d, scene["occluders"], start=size * 0.005)
@@ -845,6 +890,9 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
                 ax.text(*p, text, fontsize=9, color="black", zorder=5, ha="center", va="center")
     allp = np.concatenate([p[0] for p in polys])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
+    if scene.get("window") is not None:  # what sticks out of the window (the gripper's top) is not drawn
+        pad = 1e-3 * float(np.max(scene["window"][1] - scene["window"][0]))  # the cropped boxes end on the window
+        lo, hi = np.maximum(lo, scene["window"][0] - pad), np.minimum(hi, scene["window"][1] + pad)
     span = np.maximum(hi - lo, 1e-6)
     ax.set_proj_type("ortho")
     ax.set_xlim(lo[0], hi[0])
