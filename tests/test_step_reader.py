@@ -706,3 +706,20 @@ def test_forked_read_after_parallel_meshing(tmp_path, monkeypatch):
     assert part.kind_counts["cylinder"] == 2
     part = read_part(write_iges(box(40, 30, 20), tmp_path / "b.igs"))
     assert part.counts["faces"] == 6
+
+
+@pytest.mark.parametrize("how", ["forked", "fresh interpreter"])
+def test_step_whose_parser_looped_in_the_isolated_child(monkeypatch, how):
+    # found by `make fuzz`: a damaged STEP file (a record cut in half, an unresolved
+    # reference) parses in this process, so it went to the isolated child, where OCCT's
+    # parser looped forever: the child ran as `python -m gripselect.readers.step`, which
+    # executes this module twice.  It is now read in a fork (with a parse deadline), or
+    # where there is no fork in a fresh interpreter that imports the module once.
+    path = CORPUS / "step" / "parser-loops-in-a-second-interpreter.step"
+    monkeypatch.setattr(step_reader, "ISOLATED_TIMEOUT_S", 60.0)
+    monkeypatch.setattr(step_reader, "PARSE_TIMEOUT_S", 30.0)
+    if how == "fresh interpreter":
+        monkeypatch.delattr(step_reader.os, "fork")
+    with pytest.raises(ReadError, match=r"parser-loops-in-a-second-interpreter\.step: the solid encloses no positive "
+                                        r"volume .*\(OCCT: ERR StepFile : Incorrect Syntax"):
+        read_part(path)

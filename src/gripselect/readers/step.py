@@ -14,10 +14,10 @@
    - a STEP (or IGES) file whose ``ReadFile`` succeeds but reports errors (syntax
      errors, unresolved references: a damaged file), or whose parsed model fails OCCT's
      check on a geometric or topological entity (a reference to an entity of the wrong
-     type, which ``ReadFile`` does not report), is read entirely in a child process
-     (``python -m gripselect.readers.step``), because ``TransferRoots`` can crash on it;
-     a crash there is a ReadError here (≈ 2 s extra for a Python start and the OCP
-     import; damaged files only);
+     type, which ``ReadFile`` does not report), is read entirely in a forked child
+     (where there is no fork: a fresh interpreter, ≈ 2 s more), because
+     ``TransferRoots`` can crash on it; a crash or a parser that never returns there is
+     a ReadError here (damaged files only);
    - IGES and BREP files are read entirely in a forked child, whose Part comes back
      pickled (their parsers build damaged shapes from damaged bytes without any
      warning, and BRepCheck, ShapeFix or the mesher then crash or hang on them).
@@ -283,6 +283,9 @@ def read_cad(
     try:
         shape, declared, warnings, occt = _load(p, fmt, src)
     except _NeedsIsolation as need:
+        if hasattr(os, "fork"):
+            return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
+                                suspect=need.errors)
         return _read_isolated(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, errors=need.errors,
                               max_faces=max_faces)
     except ReadError:
@@ -428,7 +431,10 @@ def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str],
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         try:
             proc = subprocess.run(
-                [sys.executable, "-m", "gripselect.readers.step", str(request)],
+                # not ``-m gripselect.readers.step``: that runs this module twice (as __main__
+                # and when imported), and OCCT's STEP parser then looped forever on a damaged file
+                [sys.executable, "-c", "import sys; from gripselect.readers.step import _child_main; "
+                 "sys.exit(_child_main(sys.argv[1]))", str(request)],
                 env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                 timeout=ISOLATED_TIMEOUT_S,
             )
@@ -672,8 +678,9 @@ def _check_brep_tokens(text: str, lines: list[str], src: str) -> None:
         )
 
 
-def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces) -> Part:
-    """Read an IGES or BREP file entirely in a forked child and return its Part.
+def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: list[str] | None = None) -> Part:
+    """Read an IGES or BREP file (or a suspect STEP file: ``suspect`` holds the errors
+    OCCT found in it) entirely in a forked child and return its Part.
 
     OCCT's IGES and BREP parsers build damaged shapes without a word of warning (a curve
     of an unknown type, an edge without its geometry) and the next OCCT call that
@@ -684,11 +691,18 @@ def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces) -> Part:
     within PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
     FORKED_TIMEOUT_S.  The child meshes on one thread (OCCT's thread pool does not
     survive a fork).
+
+    A STEP file OCCT found errors in (``suspect``) comes here because ``TransferRoots``
+    can crash on it; its parser has also been seen to loop forever in a fresh
+    interpreter on a file it had just parsed in this one, hence the same deadlines.
     """
     import pickle
     import signal
 
     import select
+
+    reason = "; ".join((suspect or [])[:3])
+    corrupted = f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and " if suspect else ""
 
     fd, tmp = tempfile.mkstemp(prefix="gripselect-read-", suffix=".pickle")
     os.close(fd)
@@ -741,15 +755,16 @@ def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces) -> Part:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
                 raise ReadError(
-                    f"OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged files); "
-                    f"is the file damaged? expected {_FORMAT_LABEL[fmt]}",
+                    f"{corrupted}OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged "
+                    f"files); is the file damaged? expected {_FORMAT_LABEL[fmt]}",
                     path=str(p),
                 )
             if now > deadline:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
                 raise ReadError(
-                    f"OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s; is it damaged? expected {_FORMAT_LABEL[fmt]}",
+                    f"{corrupted}OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s; is it damaged? "
+                    f"expected {_FORMAT_LABEL[fmt]}",
                     path=str(p),
                 )
             time.sleep(0.002)
@@ -758,6 +773,8 @@ def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces) -> Part:
                 how = signal.Signals(os.WTERMSIG(status)).name
             except ValueError:
                 how = f"signal {os.WTERMSIG(status)}"
+            if suspect:
+                raise ReadError(f"{corrupted}crashed ({how}) while reading it; expected a valid file", path=str(p))
             raise ReadError(f"OCCT crashed ({how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}", path=str(p))
         try:
             with open(tmp, "rb") as fh:
@@ -781,6 +798,11 @@ def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces) -> Part:
     if kind == "bug":
         raise RuntimeError(f"reading {p} failed in the child process: {payload}")
     _freeze(payload)
+    if suspect:
+        warnings = list(payload.warnings) + [
+            "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
+        ]
+        return replace(payload, warnings=tuple(warnings))
     return payload
 
 
@@ -816,6 +838,7 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
         reader = STEPControl_Reader()
         with _captured_messages() as msgs:
             status = reader.ReadFile(str(p))
+        _parsed()
         if status != IFSelect_RetDone:
             hint = " — is the file truncated?" if any("end of file" in m for m in msgs) else ""
             raise ReadError(f"cannot parse the STEP file{_occt_reason(msgs)}{hint}", path=src)
@@ -1693,9 +1716,3 @@ def _weld(vertices: np.ndarray, triangles: np.ndarray, radius: float) -> tuple[n
     tris = new[triangles]
     keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
     return merged, tris[keep]
-
-
-if __name__ == "__main__":  # the child process of _read_isolated
-    import sys
-
-    sys.exit(_child_main(sys.argv[1]))
