@@ -190,3 +190,17 @@ def test_five_thousand_faces_without_an_all_pairs_loop():
     assert len(cands) == 5001
     tops = [c for c in cands if abs(c.axis[2]) > 0.5]
     assert sorted(round(c.width, 6) for c in tops) == [float(i) for i in range(1, 2501)]
+
+
+def test_face_loop_with_a_spike_and_a_hole():
+    # found by `make fuzz` (a STEP coordinate changed): a spike on the outer loop made
+    # make_valid return a polygon plus a line, and cutting the hole from it raised
+    # GEOSException "Overlay input is mixed-dimension"
+    from gripselect.part import planar_polygon
+
+    spike = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [5, 10, 0], [5, 15, 0], [5, 10, 0], [0, 10, 0]], dtype=float)
+    hole = np.array([[2, 2, 0], [2, 4, 0], [4, 4, 0], [4, 2, 0]], dtype=float)
+    poly = planar_polygon([spike, hole], np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    assert poly.geom_type == "Polygon" and poly.is_valid
+    assert poly.area == pytest.approx(96.0)
+    assert len(poly.interiors) == 1

@@ -116,3 +116,21 @@ def test_rest_on_an_entity_whose_faces_face_every_way_is_an_error():
         plan(CUBE, gripper=GRIPPER, rest_on="s1")
     with pytest.raises(SetupError, match=r"--rest-on e1: its faces are not coplanar-facing"):
         plan(CUBE, gripper=GRIPPER, rest_on="e1")  # an edge's two faces, at 90°
+
+
+def test_centre_of_mass_outside_the_hull_is_an_error_not_a_hang():
+    # found by `make fuzz` (damaged BREP files): an inconsistent model whose exact centre
+    # of mass lay outside its mesh's convex hull sent trimesh's stable-pose search into an
+    # endless loop (it resamples the centre of mass until it is inside)
+    from dataclasses import replace
+
+    from gripselect.errors import ReadError
+    from gripselect.part import MassProperties
+
+    part = parse_flat(box(4, 3, 2), units="mm")
+    mass = part.mass
+    outside = replace(part, mass=MassProperties(volume=mass.volume, centroid=np.array([10.0, 1.5, 1.0]),
+                                                inertia=mass.inertia, exact=mass.exact))
+    with pytest.raises(ReadError, match=r"centre of mass \(10, 1\.5, 1\) mm lies outside the convex hull of its mesh"):
+        stable_poses(outside)
+    assert stable_poses(part)  # the consistent model still has its poses

@@ -131,20 +131,32 @@ def planar_polygon(loops: Sequence[np.ndarray], origin, u, v, grid: float = DEFA
     direct = Polygon(rings[0], holes)
     if direct.is_valid:
         return direct  # exact: no overlay needed
-    outer = Polygon(rings[0])
-    if not outer.is_valid:
-        outer = shapely.make_valid(outer)
-    result = outer
+    result = _valid_area(Polygon(rings[0]))
     for hole in rings[1:]:
-        if len(hole) >= 3:
-            h = Polygon(hole)
-            if not h.is_valid:
-                h = shapely.make_valid(h)
-            result = result.difference(h, grid_size=grid)
-    if result.geom_type not in ("Polygon", "MultiPolygon"):
-        polys = [g for g in getattr(result, "geoms", []) if g.geom_type in ("Polygon", "MultiPolygon")]
-        result = shapely.union_all(polys) if polys else Polygon()
+        if len(hole) >= 3 and not result.is_empty:
+            h = _valid_area(Polygon(hole))
+            if not h.is_empty:
+                result = _area_part(result.difference(h, grid_size=grid))
     return result
+
+
+def _area_part(g):
+    """The polygonal part of a geometry (Polygon or MultiPolygon, possibly empty)."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    if g.geom_type in ("Polygon", "MultiPolygon"):
+        return g
+    polys = [x for x in getattr(g, "geoms", []) if x.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.union_all(polys) if polys else Polygon()
+
+
+def _valid_area(poly):
+    """A polygon made valid, keeping only its area: make_valid turns a self-touching ring
+    into a collection of polygons and lines, which the overlay refuses (mixed dimensions)."""
+    import shapely
+
+    return poly if poly.is_valid else _area_part(shapely.make_valid(poly))
 
 
 @dataclass(frozen=True)

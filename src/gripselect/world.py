@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SetupError
+from .errors import ReadError, SetupError
 from .geometry import compose, readonly, rotation_between, transform_points, unit
 from .part import Part
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -98,7 +98,18 @@ def stable_poses(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES) -> lis
     """
     import trimesh
 
-    transforms, probs = trimesh.poses.compute_stable_poses(part.trimesh, center_mass=np.asarray(part.centroid))
+    com = np.asarray(part.centroid, dtype=float)
+    hull = part.trimesh.convex_hull
+    # trimesh loops forever (it resamples the centre of mass until it lies inside the
+    # hull) when the centre of mass is outside: only an inconsistent model does that
+    if not np.all(np.einsum("ij,ij->i", com - hull.triangles_center, hull.face_normals) < 0):
+        raise ReadError(
+            f"the part's centre of mass ({', '.join(f'{x:.6g}' for x in com)}) mm lies outside the convex hull of its "
+            "mesh: the model is inconsistent (its mesh and its exact mass properties disagree), so its stable poses "
+            "cannot be computed; repair the part, or give the face it rests on (--rest-on fN)",
+            path=part.source or None,
+        )
+    transforms, probs = trimesh.poses.compute_stable_poses(part.trimesh, center_mass=com)
     groups: dict[tuple[str, ...], list] = {}
     order: list[tuple[str, ...]] = []
     tris = part.vertices[part.triangles]

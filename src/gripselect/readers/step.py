@@ -73,7 +73,8 @@
    merged across faces through the shared edges' discretisation
    (``PolygonOnTriangulation``), so the mesh is closed; a mesh that is not watertight,
    a non-manifold solid, or a mesh volume more than ``MESH_VOLUME_TOL_REL`` off the
-   exact one is reported in a warning.
+   exact one is reported in a warning; more than ``MESH_VOLUME_ERROR_REL`` (25 %) off,
+   or inside out, is a ReadError (the collision checks and stable poses use the mesh).
 7. **Tessellated-only files** (AP242 faces with a triangulation and no surface) go to
    :func:`gripselect.readers.mesh.part_from_mesh`, which segments the triangles into
    planar and cylindrical regions ``r1…rn``.
@@ -165,6 +166,9 @@ ANGULAR_DEFLECTION_RAD = 0.25
 #: the mesh's volume may differ from the exact one by this fraction before a warning says
 #: the B-rep looks inconsistent (the NIST parts agree within 0.3 %)
 MESH_VOLUME_TOL_REL = 0.02
+#: … and a mesh this far off (or inside out) is a ReadError: the mesh is what the
+#: collision, access and stable-pose checks use, so a plan on it would be wrong
+MESH_VOLUME_ERROR_REL = 0.25
 #: relative accuracy asked of BRepGProp's adaptive integration (areas, volume, inertia).
 #: Its default fixed Gauss rule is off by 0.9 % on a NURBS cylinder's volume and by
 #: 1.3 % on the M6 screw's; the adaptive rule costs ≈ 0.3 s more on the largest NIST part.
@@ -367,6 +371,14 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     t_faces = time.perf_counter() - t1
     tri = data["vertices"][data["triangles"]]
     mesh_volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
+    if abs(mesh_volume - mass.volume) > MESH_VOLUME_ERROR_REL * mass.volume:
+        raise ReadError(
+            f"the mesh OCCT makes of the solid encloses {mesh_volume:.6g} mm³ but its exact volume is {mass.volume:.6g} mm³ "
+            f"({abs(mesh_volume - mass.volume) / mass.volume:.0%} apart{', inside out' if mesh_volume < 0 else ''}): the B-rep "
+            "is inconsistent (edges off their faces, faces missing or reversed) and the collision checks would be wrong; "
+            "repair the part in its CAD system",
+            path=src,
+        )
     if abs(mesh_volume - mass.volume) > MESH_VOLUME_TOL_REL * mass.volume:
         warnings.append(
             f"the mesh encloses {mesh_volume:.6g} mm³ but the exact volume is {mass.volume:.6g} mm³ "
