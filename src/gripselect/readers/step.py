@@ -763,22 +763,15 @@ def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: 
             now = time.monotonic()
             if not parsed and select.select([parsed_r], [], [], 0)[0]:
                 parsed = bool(os.read(parsed_r, 1))
+            late = None
             if not parsed and now - start > parse_limit:
+                late = f"OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged files)"
+            elif now > deadline:
+                late = f"OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s"
+            if late:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
-                raise ReadError(
-                    f"{corrupted}OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged "
-                    f"files); is the file damaged? expected {_FORMAT_LABEL[fmt]}",
-                    path=str(p),
-                )
-            if now > deadline:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                raise ReadError(
-                    f"{corrupted}OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s; is it damaged? "
-                    f"expected {_FORMAT_LABEL[fmt]}",
-                    path=str(p),
-                )
+                raise ReadError(f"{corrupted}{late}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=str(p))
             time.sleep(0.002)
         if os.WIFSIGNALED(status):
             try:

@@ -32,6 +32,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ..errors import UsageError
+from .jsonout import _jsonable  # the plan JSON's conversion (6 decimals, no NaN)
 
 __all__ = ["PALETTE", "ROLES", "ROLE_LABELS", "view_model", "html_report", "write_html", "write_png", "face_roles"]
 
@@ -401,22 +402,6 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
         "verification": [_jsonable(v.to_dict()) for v in verification] if verification else None,
     }
     return view
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return _f(x, 6)
-    return x
 
 
 # -- the page --------------------------------------------------------------------------------------
