@@ -305,9 +305,9 @@ def run_item(item: Item, gripper, verbose: bool) -> dict:
         row["status"] = "refused"
         row["reason"] = "; ".join(p.selection.reasons)
         # is the refusal right?  the best grasp of the geometry alone (no mechanics, and
-        # pads that may keep as little as 1 % of themselves on the faces), simulated
-        # with the real gripper at the real density
-        relaxed = dataclasses.replace(gripper, min_contact=0.01)
+        # contacts as narrow as 0.01 mm at any pad pressure), simulated with the real
+        # gripper at the real density
+        relaxed = dataclasses.replace(gripper, min_contact_width=0.01, max_pressure=1e9)
         free = make_plan(part, gripper=relaxed, rest_on="auto", density=NO_MECHANICS_DENSITY)
         grasps = ranked_grasps(free, 1)
         if grasps:

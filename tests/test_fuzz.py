@@ -517,7 +517,7 @@ def mutated_doc(draw, base: dict, extra_keys: list[tuple] = ()):
 
 _GRIPPER = tomllib.loads(GRIPPER_FILE.read_text())
 _VISE = tomllib.loads(VISE_FILE.read_text())
-_GRIPPER_EXTRA = [("pad", "min_contact"), ("force", "min"), ("mass",)]
+_GRIPPER_EXTRA = [("pad", "min_contact_width"), ("pad", "max_pressure"), ("force", "min"), ("mass",)]
 
 
 @settings_for(70, 0.5)

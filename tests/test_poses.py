@@ -79,16 +79,30 @@ def test_low_part_collision_table():
 
 
 def test_pad_over_narrow_face_small_contact():
-    # a 60 × 3 × 50 fin standing up: its 3 × 50 ends are narrower than a 20 mm pad
-    p = plan(part_of(box(60, 3, 50)), gripper=GRIPPER, rest_on="-z")
+    # a 60 × 1.5 × 50 fin standing up: its 1.5 × 50 ends are narrower than the least
+    # contact width (2 mm by default): slivers, refused whatever the mechanics say
+    p = plan(part_of(box(60, 1.5, 50)), gripper=GRIPPER, rest_on="-z")
     ends = next(c for c in p.candidates if abs(c.axis[0]) > 0.5)
     assert ends.width == pytest.approx(60)
     assert codes(p, ends) == {"small_contact"}
-    # 3 mm of a 20 mm pad across the patch's narrow side
-    assert "span 15% and 15% of the pad" in grip_of(p, ends).failures[0].message
-    # the fin is picked across its 3 mm thickness instead
+    assert "1.50 and 1.50 mm across their narrow side (minimum 2 mm)" in grip_of(p, ends).failures[0].message
+    # the fin is picked across its 1.5 mm thickness instead
     sides = next(c for c in p.candidates if abs(c.axis[1]) > 0.5)
     assert p.selection.grip == sides.id
+
+
+def test_narrow_but_wide_enough_face_is_judged_by_force():
+    # a 3 mm fin end under a 20 mm pad: 15 % of the pad, which the old fixed-fraction rule
+    # (25 %) refused; 3 × 20 mm² at 5 MPa carries 300 N, more than the gripper's force, so
+    # the contact stands and the mechanics decide
+    p = plan(part_of(box(60, 3, 50)), gripper=GRIPPER, rest_on="-z")
+    ends = next(c for c in p.candidates if abs(c.axis[0]) > 0.5)
+    ev = grip_of(p, ends)
+    assert "small_contact" not in codes(p, ends)
+    assert ev.poses, ev.failures
+    pose = ev.poses[0]
+    assert min(pose.details["contact_width_mm"]) == pytest.approx(3.0, abs=1e-6)
+    assert pose.details["grip_force_N"] == pytest.approx(GRIPPER.grip_force)
 
 
 def test_low_block_fingertips_clear_table_pad_overhangs():
@@ -110,31 +124,58 @@ def test_low_block_fingertips_clear_table_pad_overhangs():
     assert tip == pytest.approx(2.0, abs=1e-6)
 
 
-def test_clamp_on_the_held_face_is_refused(tmp_path):
+def _handover_free(p, gripper, vise, clearance=5.0):
+    """The selected pair passes the geometric hand-over test at its poses."""
+    from gripselect.handover import conflict, patch_distance
+
+    s = p.selection
+    gc, cc = p.candidate(s.grip), p.candidate(s.clamp)
+    gp = p.grips[gc.id - 1].poses[s.grip_pose]
+    cp = p.clamps[cc.id - 1].poses[s.clamp_pose]
+    assert conflict(gc, gp, cc, cp, gripper, vise, clearance) is None
+    return patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches)
+
+
+def test_clamp_on_the_held_face(tmp_path):
     # a gripper opening to 30 mm: only the 20 mm pair fits both devices, so the grip
-    # and the clamp would share faces
+    # and the clamp are on the same faces
     text = (DATA / "test-gripper.toml").read_text().replace('max = "85 mm"', 'max = "30 mm"')
     (tmp_path / "narrow.toml").write_text(text.replace('name = "test-gripper"', 'name = "narrow"'))
     narrow = load_gripper(tmp_path / "narrow.toml")
-    p = plan(part_of(box(20, 40, 50)), gripper=narrow, vise=VISE, rest_on="-z")
+    part = part_of(box(20, 40, 50))
+    # the thesis' rule (--handover faces) refuses the shared faces
+    p = plan(part, gripper=narrow, vise=VISE, rest_on="-z", handover="faces")
     both = next(c for c in p.candidates if abs(c.axis[0]) > 0.5)
     assert p.selection.clamp == both.id
-    assert p.selection.status == "no_grip"
+    assert p.selection.status == "no_handover"
     assert any(cid == both.id and "shares face" in why for cid, why in p.selection.skipped)
+    # by geometry, the 50 mm tall part stands 30 mm above the 20 mm jaws: the pads hold the
+    # same faces above them, at least the 5 mm hand-over clearance from the jaws' patches
+    q = plan(part, gripper=narrow, vise=VISE, rest_on="-z")
+    assert q.selection.status == "ok", q.selection.reasons
+    assert q.selection.grip == q.selection.clamp == both.id
+    assert _handover_free(q, narrow, VISE) >= 5.0 - 1e-9
 
 
-def test_clamp_whose_jaws_hit_the_fingers_is_refused():
-    # 16 × 40 × 12 block: the vise (14–30 mm) takes only the 16 mm pair; the gripper
-    # then holds the 40 mm pair, but its 20 mm wide fingers stick out past the 16 mm
-    # faces, into the 100 mm wide jaws
-    p = plan(part_of(box(16, 40, 12)), gripper=GRIPPER, vise=VISE, rest_on="-z")
+def test_clamp_whose_jaws_hit_the_fingers():
+    # 16 × 40 × 12 block: the vise (14–30 mm) takes only the 16 mm pair; the gripper on
+    # the 40 mm pair has its 20 mm wide fingers stick out past the 16 mm faces, into the
+    # 100 mm wide jaws (the thesis' rule with the bodies at the grasp refuses it)
+    part = part_of(box(16, 40, 12))
+    p = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", handover="faces")
     clamp = next(c for c in p.candidates if abs(c.axis[0]) > 0.5)
     grip = next(c for c in p.candidates if abs(c.axis[1]) > 0.5)
     assert p.selection.clamp == clamp.id
     assert grip_of(p, grip).practical
-    assert p.selection.status == "no_grip"
+    assert p.selection.status == "no_handover"
     why = dict(p.selection.skipped)[grip.id]
     assert "collide with the vise at handover" in why and "jaw" in why
+    # by geometry the part stands on its 16 x 12 end in the vise, 20 mm above the jaws:
+    # the grasp on the clamped faces near the free end hands it over
+    q = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z")
+    assert q.selection.status == "ok", q.selection.reasons
+    assert q.selection.clamp == clamp.id and q.selection.grip == clamp.id
+    assert _handover_free(q, GRIPPER, VISE) >= 5.0 - 1e-9
 
 
 def test_clamp_pose_geometry():
@@ -215,7 +256,9 @@ def test_next_clamp_when_no_grip_works_with_the_best():
     # 20 mm fingers on the 28 mm pair would hit the jaws; across the 28 mm faces
     # (f5/f6) the gripper can hold the 16 mm pair above the jaws' ends: the selector
     # passes over the best clamp, says why, and takes the next
-    p = plan(part_of(box(16, 28, 12)), gripper=GRIPPER, vise=VISE, rest_on="-z")
+    # (the selector's fallback over clamps, under the thesis' hand-over rule; by geometry
+    # the pads would touch the jaws' patches at the edges: no_handover, see test_handover)
+    p = plan(part_of(box(16, 28, 12)), gripper=GRIPPER, vise=VISE, rest_on="-z", handover="faces")
     assert p.selection.status == "ok"
     best_clamp = max((c for c in p.candidates if p.clamps[c.id - 1].practical), key=lambda c: p.clamp_scores[c.id].value)
     assert p.selection.clamp != best_clamp.id

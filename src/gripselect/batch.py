@@ -32,6 +32,7 @@ import dataclasses
 import datetime as _dt
 import hashlib
 import json
+import math
 import os
 import signal
 import socket
@@ -67,7 +68,7 @@ __all__ = [
 #: the ``schema`` of every record
 RECORD_SCHEMA = "gripselect.batch/1"
 #: every status a record can have; the first three are plans, the rest are failures
-STATUSES = ("ok", "no_clamp", "no_grip", "error", "timeout", "memory", "crashed")
+STATUSES = ("ok", "no_clamp", "no_grip", "no_handover", "error", "timeout", "memory", "crashed")
 #: statuses of parts that were not planned
 FAILED = ("error", "timeout", "memory", "crashed")
 #: seconds one part may take in a worker (read and plan)
@@ -110,6 +111,11 @@ class Settings:
     geometry: bool = True
     #: best-first posing (``gripselect.plan(posing=…)``): auto, all or best
     posing: str = "auto"
+    #: the hand-over test and its clearance, the least contact width (``gripselect.plan``'s
+    #: ``handover``, ``handover_clearance``, ``min_contact_width``); None: the defaults
+    handover: str | None = None
+    handover_clearance: float | None = None
+    min_contact_width: float | None = None
     #: reading limits (``gripselect.limits``); None: the environment's or the defaults.
     #: They decide whether a part is read, not its plan, so they are not in the settings hash.
     max_faces: int | None = None
@@ -144,6 +150,15 @@ class Settings:
             raise UsageError(f"unknown posing {self.posing!r}; choose one of auto, all, best")
         if self.scoring not in SCORERS:
             raise UsageError(f"unknown scoring {self.scoring!r}; choose one of {', '.join(SCORERS)}")
+        from .handover import HANDOVER_MODES
+
+        if self.handover is not None and self.handover not in HANDOVER_MODES:
+            raise UsageError(f"unknown handover {self.handover!r}; choose one of {', '.join(HANDOVER_MODES)}")
+        for name in ("handover_clearance", "min_contact_width"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or not math.isfinite(value) or value < 0):
+                raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
         if self.material is not None and self.material not in MATERIALS:
             raise UsageError(f"unknown material {self.material!r}; known: {', '.join(sorted(MATERIALS))}")
         if self.density is not None and not (0 < self.density <= 30000):
@@ -162,7 +177,7 @@ class Settings:
             loaded["setup"] = {
                 "rest_on": setup.rest_on, "expose": list(setup.expose), "yaw_deg": setup.yaw_deg,
                 "position_mm": list(setup.position_mm), "material": setup.material, "density": setup.density,
-                "acceleration": setup.acceleration,
+                "acceleration": setup.acceleration, "handover_clearance": setup.handover_clearance,
             }
         return loaded
 
@@ -276,6 +291,15 @@ def _reasons(record: Mapping) -> tuple[str, ...]:
     """Why a part was not planned, as stable codes: the failure codes that eliminated the
     infeasible device's candidates, the error's type, or the signal of a crash."""
     status = record.get("status")
+    if status == "no_handover":
+        docs = record.get("plan") or {}
+        plans = docs.get("plans", [docs]) if isinstance(docs, dict) else []
+        sel = (plans[0].get("selection") or {}) if plans else {}
+        why = " ".join(str(x.get("reason", "")) for x in sel.get("skipped") or [] if isinstance(x, dict))
+        codes = {code for code, text in (("handover_patches", "contact patches"), ("handover_bodies", "hits the vise"),
+                                         ("shares_face", "shares face"), ("handover_bodies", "collide with the vise"))
+                 if text in why}
+        return tuple(sorted(codes)) or ("no_handover",)
     if status in ("no_clamp", "no_grip"):
         docs = record.get("plan") or {}
         plans = docs.get("plans", [docs]) if isinstance(docs, dict) else []
@@ -435,7 +459,9 @@ def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
 
     s = Settings.from_dict(options)
     kwargs = dict(gripper=s.gripper, vise=s.vise, setup=s.setup, expose=list(s.expose), scoring=s.scoring,
-                  geometry=s.geometry, material=s.material, density=s.density,
+                  geometry=s.geometry, material=s.material, density=s.density, handover=s.handover,
+                  handover_clearance=s.handover_clearance, min_contact_width=s.min_contact_width,
+                  suggest=False,  # the other-vise suggestion is one plan per built-in vise
                   grasp_options=GraspOptions(approach_step_deg=s.approach_step, table_clearance=s.table_clearance))
     rest = s.rest_on
     read_kwargs = {}

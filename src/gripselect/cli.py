@@ -36,6 +36,9 @@ VISE_OPT = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a d
 SETUP_OPT = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities.")
 APPROACH_STEP_OPT = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis.")
 TABLE_CLEARANCE_OPT = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table.")
+HANDOVER_OPT = typer.Option(None, "--handover", help="Hand-over test between grip and clamp: geometry (default: contact patches apart, no gripper body in the vise at close, release or retreat) or faces (the thesis' shared-face rule; the default with --scoring seed).")
+HANDOVER_CLEARANCE_OPT = typer.Option(None, "--handover-clearance", min=0.0, help="Least distance (mm) between the pads' and the jaws' contact patches on the part (default 5).")
+MIN_CONTACT_OPT = typer.Option(None, "--min-contact-mm", min=0.0, help="Least contact width (mm) across a patch's narrow side (default: the gripper's pad.min_contact_width, 2 mm).")
 MAX_FACES_OPT = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP)
 MAX_FILE_MB_OPT = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP)
 
@@ -129,6 +132,9 @@ def plan(
     verify: bool = typer.Option(False, "--verify", help="Check the best grasps in a MuJoCo lift-and-shake simulation."),
     top: int = typer.Option(1, "--top", min=1, help="With --verify: how many of the best grips to simulate."),
     posing: str = typer.Option("auto", "--posing", help="Which candidates get concrete poses: auto (all when few pass the coarse filters, else best first), all (every one: each lists its poses and failures) or best (best first, stop once nothing unposed can beat the selection; same selection, faster)."),
+    handover: Optional[str] = HANDOVER_OPT,
+    handover_clearance: Optional[float] = HANDOVER_CLEARANCE_OPT,
+    min_contact_mm: Optional[float] = MIN_CONTACT_OPT,
     max_faces: Optional[int] = MAX_FACES_OPT,
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
 ) -> None:
@@ -139,7 +145,8 @@ def plan(
 
     kwargs = dict(gripper=gripper, vise=vise, setup=setup, expose=expose, scoring=scoring, units=units, solid=solid,
                   geometry=geometry, grasp_options=GraspOptions(approach_step_deg=approach_step, table_clearance=table_clearance),
-                  material=material, density=density, limits=_limits(max_faces, max_file_mb), posing=posing)
+                  material=material, density=density, limits=_limits(max_faces, max_file_mb), posing=posing,
+                  handover=handover, handover_clearance=handover_clearance, min_contact_width=min_contact_mm)
     wants_all = rest_on == "all" or (rest_on is None and setup is not None and _setup_rest(setup) == "all")
     if wants_all:
         single = [name for name, given in (("--html", html), ("--png", png), ("--moveit", moveit), ("--verify", verify))
@@ -171,7 +178,12 @@ def plan(
     if moveit is not None:
         from .report.moveit import moveit_grasps
 
-        _write(moveit, json.dumps(moveit_grasps(result), indent=2) + "\n")
+        grasps = moveit_grasps(result)
+        _write(moveit, json.dumps(grasps, indent=2) + "\n")
+        if result.selection.status != "ok" or not grasps["grasps"]:
+            what = (f"the pick grasps of grip #{grasps['candidate']}, which cannot hand the part over into the vise"
+                    if grasps["grasps"] else "no grasps: no practical grip")
+            sys.stderr.write(f"warning: {moveit}: {what} (status {result.selection.status})\n")
     if as_json:
         sys.stdout.write(text)
     else:
@@ -213,12 +225,14 @@ def _plan_every_pose(part, kwargs, as_json: bool, output) -> None:
         sys.stdout.write(text)
     else:
         t = Table(title=f"{plans[0].part.name if plans else part}: every stable pose")
-        for col in ("rests on", "probability", "status", "clamp", "grip", "grip score"):
+        for col in ("rests on", "probability", "margin", "status", "clamp", "grip", "grip score"):
             t.add_column(col)
         for p in plans:
             sel = p.selection
             score = f"{p.grip_scores[sel.grip].value:.4g}" if sel.grip is not None else "-"
-            t.add_row(",".join(p.placement.faces) or p.placement.rest, f"{p.placement.probability:.3f}", sel.status,
+            sp = p.stable_poses[0] if p.stable_poses else None
+            t.add_row(sp.label if sp is not None else (",".join(p.placement.faces) or p.placement.rest),
+                      f"{p.placement.probability:.3f}", "-" if sp is None else f"{sp.margin:.3f}", sel.status,
                       "-" if sel.clamp is None else f"#{sel.clamp}", "-" if sel.grip is None else f"#{sel.grip}", score)
         _out.print(t)
     if not any(p.selection.status == "ok" for p in plans):
@@ -251,6 +265,9 @@ def batch(
     posing: str = typer.Option("auto", "--posing", help="Posing of the candidates: auto, all (every candidate posed) or best (best first, stop when nothing can beat the selection)."),
     max_faces: Optional[int] = MAX_FACES_OPT,
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
+    handover: Optional[str] = HANDOVER_OPT,
+    handover_clearance: Optional[float] = HANDOVER_CLEARANCE_OPT,
+    min_contact_mm: Optional[float] = MIN_CONTACT_OPT,
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
     from rich.console import Console
@@ -260,7 +277,8 @@ def batch(
     settings = Settings(gripper=gripper, vise=vise, setup=str(setup) if setup is not None else None, rest_on=rest_on,
                         expose=tuple(expose), scoring=scoring, units=units, material=material, density=density,
                         approach_step=approach_step, table_clearance=table_clearance, geometry=geometry,
-                        posing=posing, max_faces=max_faces, max_file_mb=max_file_mb)
+                        posing=posing, max_faces=max_faces, max_file_mb=max_file_mb, handover=handover,
+                        handover_clearance=handover_clearance, min_contact_width=min_contact_mm)
     limits = WorkerLimits(timeout_s=timeout or None, memory_mb=memory_limit or None)
     if scheduler is not None and jobs is not None:
         sys.stderr.write("note: --jobs is ignored with --scheduler (the cluster's workers run the parts)\n")

@@ -72,15 +72,21 @@ _UNITS: dict[str, tuple[str, float]] = {
     # acceleration → m/s²
     "m/s2": ("acceleration", 1.0),
     "g0": ("acceleration", 9.80665),
+    # pressure → MPa (N/mm²)
+    "MPa": ("pressure", 1.0),
+    "N/mm2": ("pressure", 1.0),
+    "kPa": ("pressure", 1e-3),
+    "bar": ("pressure", 0.1),
+    "psi": ("pressure", 0.00689475729),
 }
-_CANONICAL = {"length": "mm", "force": "N", "mass": "kg", "angle": "deg", "speed": "mm/s", "density": "kg/m3", "acceleration": "m/s2"}
+_CANONICAL = {"length": "mm", "force": "N", "mass": "kg", "angle": "deg", "speed": "mm/s", "density": "kg/m3", "acceleration": "m/s2", "pressure": "MPa"}
 _QTY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z/0-9]+)\s*$")
 
 
 def parse_quantity(value: Any, dimension: str, where: str) -> float:
     """Parse ``"7.5 in"`` into the canonical unit of ``dimension`` (mm, N, kg, deg, …)."""
     example = {"length": "'20 mm' or '0.75 in'", "force": "'140 N'", "mass": "'1.5 kg'", "angle": "'15 deg'",
-               "speed": "'50 mm/s'", "density": "'2700 kg/m3'", "acceleration": "'4.9 m/s2'"}[dimension]
+               "speed": "'50 mm/s'", "density": "'2700 kg/m3'", "acceleration": "'4.9 m/s2'", "pressure": "'5 MPa'"}[dimension]
     if isinstance(value, bool) or not isinstance(value, str):
         raise DeviceError(f"{where}: expected a {dimension} with its unit, like {example}, found {value!r}")
     m = _QTY.match(value)
@@ -177,6 +183,12 @@ class _Fields:
         walk(self.data, "")
 
 
+#: defaults of the contact limits (docs/poses.md): a contact patch narrower than this
+#: across its narrow side is a sliver (mm); the pad's allowed mean contact pressure (MPa =
+#: N/mm²), assumed for elastomer or polymer fingertip pads on machined metal
+DEFAULT_MIN_CONTACT_WIDTH = 2.0
+DEFAULT_MAX_PRESSURE = 5.0
+
 _GRIPPER_FIELDS = {
     "min_opening": _Spec("opening.min", "length"),
     "max_opening": _Spec("opening.max", "length", strict=True),
@@ -184,7 +196,9 @@ _GRIPPER_FIELDS = {
     "pad_height": _Spec("pad.height", "length", strict=True),
     "pad_thickness": _Spec("pad.thickness", "length"),
     "friction": _Spec("pad.friction", None, strict=True, maximum=5.0),
-    "min_contact": _Spec("pad.min_contact", None, strict=True, maximum=1.0, required=False, default=0.25),
+    "min_contact_width": _Spec("pad.min_contact_width", "length", strict=True, required=False,
+                               default=DEFAULT_MIN_CONTACT_WIDTH),
+    "max_pressure": _Spec("pad.max_pressure", "pressure", strict=True, required=False, default=DEFAULT_MAX_PRESSURE),
     "finger_length": _Spec("finger.length", "length", strict=True),
     "finger_thickness": _Spec("finger.thickness", "length", strict=True),
     "finger_width": _Spec("finger.width", "length", strict=True),
@@ -232,10 +246,12 @@ class Gripper:
 
     grip_force is the normal force each pad exerts at full command (N); payload is the
     datasheet's rated part mass (kg); friction is the pad–part friction coefficient;
-    min_contact is the least fraction of the pad that a contact patch must span across
-    its narrow side (optional, default 0.25: a pad overhanging a low part or a small
-    part passes, a pad over a thin edge or a corner does not; the mechanics judge the
-    real patch).
+    min_contact_width is the least width (mm) of a contact patch across its narrow side
+    (optional, default 2 mm: a sliver is refused); max_pressure is the mean contact
+    pressure the pad may put on the part (MPa = N/mm², optional, default 5): the force
+    commanded on a patch is at most max_pressure × its area, and a patch that cannot
+    carry min_grip_force that way is refused.  Whether the grasp then holds is the
+    mechanics' call (docs/poses.md).
     """
 
     name: str
@@ -247,7 +263,8 @@ class Gripper:
     pad_height: float
     pad_thickness: float
     friction: float
-    min_contact: float
+    min_contact_width: float
+    max_pressure: float
     finger_length: float
     finger_thickness: float
     finger_width: float
@@ -338,6 +355,10 @@ def _read_toml(path: Path) -> dict:
 
 def _build(cls, specs: dict[str, _Spec], data: Mapping[str, Any], source: str, path: str):
     f = _Fields(data, source)
+    if cls is Gripper and f.get("pad.min_contact") is not None:
+        raise DeviceError(f"{f.where('pad.min_contact')}: this field (a fraction of the pad) is no longer used: "
+                          "contacts are judged by width and pressure; give pad.min_contact_width (e.g. \"2 mm\") "
+                          "and pad.max_pressure (e.g. \"5 MPa\") instead (docs/devices.md)")
     allowed = {s.key for s in specs.values()} | {"kind", "name", "description", "source"}
     f.check_unknown(allowed)
     values = {attr: f.value(spec) for attr, spec in specs.items()}
@@ -473,10 +494,11 @@ class Setup:
     density: float = MATERIALS["aluminium"]
     acceleration: float = 0.5 * 9.80665
     path: str = ""
+    handover_clearance: float | None = None
 
 
 _SETUP_KEYS = {"gripper", "vise", "part.rest_on", "part.expose", "part.yaw", "part.position", "part.material",
-               "part.density", "task.acceleration", "task.expose"}
+               "part.density", "task.acceleration", "task.expose", "task.handover_clearance"}
 
 
 def _setup_device(f: _Fields, key: str, loader, p: Path):
@@ -533,5 +555,7 @@ def load_setup(path: str | Path) -> Setup:
     if f.get("part.density") is not None:
         density = f.value(_Spec("part.density", "density", strict=True, maximum=30000.0))
     accel = f.value(_Spec("task.acceleration", "acceleration", maximum=1000.0, required=False, default=0.5 * 9.80665))
+    clearance = f.value(_Spec("task.handover_clearance", "length", maximum=1000.0, required=False, default=None))
     return Setup(gripper=gripper, vise=vise, rest_on=rest, expose=expose, yaw_deg=yaw, position_mm=position,
-                 material=material, density=density, acceleration=accel, path=src)
+                 material=material, density=density, acceleration=accel, path=src,
+                 handover_clearance=None if math.isnan(clearance) else clearance)

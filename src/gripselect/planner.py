@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -18,11 +19,12 @@ from typing import Mapping, Sequence
 
 from .constraints import Evaluation, coarse_clamps, coarse_grips, part_mass, pose_clamp, pose_grip
 from .devices import Gripper, Setup, Vise, load_gripper, load_vise, MATERIALS
-from .errors import UsageError
+from .errors import GripselectError, UsageError
 from .extract import CANDIDATE_KINDS, Candidate, extract
 from .part import Part
 from .score import SCORERS, Score, seed_score
-from .poses import Load
+from .geometry import compose
+from .poses import GraspOptions, Load
 from .select import Ranking, Selection, select
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 from .world import Placement, place
@@ -64,6 +66,7 @@ class Plan:
     selection: Selection
     timings: Mapping[str, float]
     notes: tuple[str, ...] = ()
+    stable_poses: tuple = ()
 
     def candidate(self, cid: int) -> Candidate:
         return self.candidates[cid - 1]
@@ -73,12 +76,15 @@ class Plan:
         return self.selection.status == "ok"
 
 
-def _interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluation, gripper, vise):
-    """(why, grip pose, clamp pose): the thesis' shared-face test, then, with poses, the
-    fingers at the grasp against the vise (jaws, parallels, bed) at the clamp."""
-    shared = set(cg.faces) & set(cc.faces)
-    if shared:
-        return f"shares face {', '.join(sorted(shared))} with clamp #{clamp.candidate}", None, None
+def _faces_interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluation, gripper, vise):
+    """(why, grip pose, clamp pose) under ``handover="faces"``: the thesis' shared-face
+    test, then, with poses, the fingers at the grasp against the vise (jaws, parallels,
+    bed) at the clamp."""
+    from .handover import faces_conflict
+
+    shared = faces_conflict(cg.faces, cc.faces, clamp.candidate)
+    if shared is not None:
+        return shared.message, None, None
     if not grip.poses or not clamp.poses:
         return None, (0 if grip.poses else None), (0 if clamp.poses else None)
     from .collision import boxes_collide, gripper_boxes, vise_boxes
@@ -96,6 +102,117 @@ def _interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluat
     n = len(grip.poses) * len(clamp.poses)
     return (f"at all {n} pose pairs the gripper would collide with the vise at handover "
             f"(e.g. {example[0]} with {example[1]})"), None, None
+
+
+#: at the hand-over, grasps are re-posed against the jaw tops for this many of a
+#: clamp's best poses
+REPOSE_CLAMP_POSES = 2
+
+
+class _Handover:
+    """The geometric hand-over test of one plan (``handover="geometry"``), with the
+    grasps re-posed for the vise where the table's poses all collide.
+
+    ``__call__(grip, clamp)`` → (why, grip pose index, clamp pose index), the
+    interference function :func:`gripselect.select.select` takes.  Grasp poses found
+    for the hand-over are kept in ``extra[grip id]`` and appended to that grip's poses
+    in the plan (their index counts on from the table's poses).
+    """
+
+    def __init__(self, by_id, gripper, vise, clearance, repose):
+        self.by_id = by_id
+        self.gripper = gripper
+        self.vise = vise
+        self.clearance = clearance
+        self.repose = repose  # (candidate, clamp pose) -> list of GraspPose, or None
+        self.extra: dict[int, list] = {}
+        self.conflicts: dict[tuple[int, int], object] = {}
+        self._tried: set = set()
+
+    def __call__(self, grip: Evaluation, clamp: Evaluation):
+        from .handover import conflict
+
+        cg, cc = self.by_id[grip.candidate], self.by_id[clamp.candidate]
+        if not grip.poses or not clamp.poses:
+            return None, (0 if grip.poses else None), (0 if clamp.poses else None)
+        first = None
+        for j, cp in enumerate(clamp.poses):
+            for i, gp in enumerate(list(grip.poses) + self.extra.get(grip.candidate, [])):
+                why = conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance)
+                if why is None:
+                    return None, i, j
+                first = first or why
+        if self.repose is not None:
+            for j, cp in enumerate(clamp.poses[:REPOSE_CLAMP_POSES]):
+                key = (grip.candidate, clamp.candidate, j)
+                if key in self._tried:
+                    continue
+                self._tried.add(key)
+                for gp in self.repose(cg, cp):
+                    if conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance) is None:
+                        extra = self.extra.setdefault(grip.candidate, [])
+                        extra.append(gp)
+                        return None, len(grip.poses) + len(extra) - 1, j
+        self.conflicts[(grip.candidate, clamp.candidate)] = first
+        n = len(grip.poses) * len(clamp.poses)
+        return f"at all {n} pose pairs, e.g. {first.message}", None, None
+
+
+def _explain_handover(selection: Selection, part: Part, by_id, grips, clamps, ho, gripper, vise, clearance,
+                      replan: dict | None) -> Selection:
+    """A ``no_handover`` selection with what would fix it, as measured facts: how much
+    of the part the best clamp leaves above the jaws, what the best pair collides with
+    and how much higher it would have to be, and which other built-in vise works."""
+    import dataclasses
+
+    from .geometry import transform_points
+
+    out: list[str] = []
+    c_ev = clamps[selection.clamp - 1] if selection.clamp is not None else None
+    g_ev = grips[selection.pick_grip - 1] if selection.pick_grip is not None else None
+    if c_ev is not None and c_ev.poses:
+        cp = c_ev.poses[0]
+        top = float(transform_points(cp.part2vise, part.vertices)[:, 2].max())
+        free = top - vise.grip_band
+        opts = GraspOptions()
+        need = opts.table_clearance + gripper.tip_margin + gripper.min_contact_width
+        out.append(f"clamp #{c_ev.candidate} leaves {max(0.0, free):.1f} mm of the part free above the jaws; a grasp "
+                   f"above them needs at least {need:.1f} mm ({opts.table_clearance:g} mm clearance + "
+                   f"{gripper.tip_margin:g} mm fingertip margin + {gripper.min_contact_width:g} mm of contact)")
+        why = None if ho is None or g_ev is None else ho.conflicts.get((g_ev.candidate, c_ev.candidate))
+        if why is not None and why.kind == "bodies" and why.depth > 0 and "jaw" in why.message:
+            lift = why.depth + opts.table_clearance
+            left = cp.depth - lift
+            if left >= vise.min_clamp_depth:
+                out.append(f"grip #{g_ev.candidate} at clamp #{c_ev.candidate}: {why.message}; its lowest point is "
+                           f"{why.depth:.1f} mm below the jaw tops, so parallels {lift:.1f} mm taller would clear "
+                           f"them (the clamp depth would then be {left:.1f} mm)")
+            else:
+                out.append(f"grip #{g_ev.candidate} at clamp #{c_ev.candidate}: {why.message}; its lowest point is "
+                           f"{why.depth:.1f} mm below the jaw tops, more than taller parallels can make up (the "
+                           f"clamp depth is {cp.depth:.1f} mm, the minimum {vise.min_clamp_depth:g} mm)")
+        elif why is not None:
+            out.append(f"grip #{g_ev.candidate} at clamp #{c_ev.candidate}: {why.message}")
+    if replan is not None:
+        from .devices import builtin_devices, load_device
+
+        for name in sorted(builtin_devices()):
+            if name == vise.name:
+                continue
+            try:
+                other = load_device(name)
+            except GripselectError:
+                continue
+            if not isinstance(other, Vise):
+                continue
+            try:
+                alt = plan(part, gripper=gripper, vise=other, suggest=False, **replan)
+            except GripselectError:
+                continue
+            if alt.selection.status == "ok":
+                out.append(f"the built-in vise {name} works with this gripper (clamp #{alt.selection.clamp}, "
+                           f"grip #{alt.selection.grip})")
+    return dataclasses.replace(selection, suggestions=tuple(out))
 
 
 def _scorers(part, by_id, gripper, vise, load, scoring, geometry):
@@ -172,6 +289,10 @@ def plan(
     density: float | None = None,
     limits=None,
     posing: str = "auto",
+    handover: str | None = None,
+    handover_clearance: float | None = None,
+    min_contact_width: float | None = None,
+    suggest: bool = True,
 ) -> Plan:
     """Plan the grip and the clamp for a part.
 
@@ -199,6 +320,19 @@ def plan(
         first and stops once no unposed candidate could beat the selection (the same
         selection, far fewer poses on big parts); ``auto`` (default) is ``all`` up to
         AUTO_POSE_ALL evaluations, else ``best``.
+    handover : ``geometry`` (the default; ``faces`` with ``scoring="seed"``): a grip and
+        a clamp conflict when their contact patches come within ``handover_clearance``
+        (mm, default 5, or the setup's) on the part, or the gripper's bodies hit the vise
+        when it closes, at release or along the retreat; grasps are re-posed against the
+        jaw tops where needed.  ``faces``: the thesis' shared-face rule plus the bodies at
+        the grasp.  See :mod:`gripselect.handover`.
+    min_contact_width : overrides the gripper's ``pad.min_contact_width`` (mm).
+    suggest : with status ``no_handover``, try the other built-in vises and say which
+        would work (one plan each).
+
+    Returns a :class:`Plan`.  Raises :class:`gripselect.UsageError` (bad options),
+    :class:`gripselect.ReadError` / :class:`gripselect.LimitError` (the file),
+    :class:`gripselect.DeviceError` / :class:`gripselect.SetupError` (devices, setup).
     """
     from .devices import load_setup
 
@@ -206,11 +340,27 @@ def plan(
     notes: list[str] = []
     if scoring not in SCORERS:
         raise UsageError(f"unknown scoring {scoring!r}; choose one of {', '.join(SCORERS)}")
+    from .handover import HANDOVER_CLEARANCE, HANDOVER_MODES
+
+    if handover is None:
+        handover = "faces" if scoring == "seed" else "geometry"
+    if handover not in HANDOVER_MODES:
+        raise UsageError(f"unknown handover {handover!r}; choose one of {', '.join(HANDOVER_MODES)}")
+    for name, value in (("handover_clearance", handover_clearance), ("min_contact_width", min_contact_width)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or not math.isfinite(value) or value < 0):
+            raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
     if isinstance(setup, (str, Path)):
         setup = load_setup(setup)
     base = setup or Setup(gripper=None, vise=None)
     g = _device(gripper, load_gripper) if gripper is not None else base.gripper
     v = _device(vise, load_vise) if vise is not None else base.vise
+    if min_contact_width is not None and g is not None:
+        import dataclasses
+
+        g = dataclasses.replace(g, min_contact_width=float(min_contact_width))
+    if handover_clearance is None:
+        handover_clearance = base.handover_clearance if base.handover_clearance is not None else HANDOVER_CLEARANCE
     if g is None and v is None:
         raise UsageError("give a gripper, a vise or both (or a setup that names them)")
     rest = rest_on if rest_on is not None else base.rest_on
@@ -226,7 +376,7 @@ def plan(
         mat, dens = "custom", float(density)
     setup = Setup(gripper=g, vise=v, rest_on=rest, expose=exposed, yaw_deg=base.yaw_deg,
                   position_mm=base.position_mm, material=mat, density=dens,
-                  acceleration=base.acceleration, path=base.path)
+                  acceleration=base.acceleration, path=base.path, handover_clearance=handover_clearance)
 
     if not isinstance(part, Part):
         from .readers import read_part
@@ -241,16 +391,26 @@ def plan(
         timings["read"] = timings["faces"] = 0.0
 
     placement = None
+    stable_list: tuple = () if stable is None else (stable,)
     if rest is None:
         notes.append("no --rest-on given: the part's pose on the table is unknown, so the orientation filter did not run")
     elif rest in ("auto", "all"):
         from .world import stable_poses
 
         if stable is None:
+            from .world import REST_PREFERENCE_FACTOR, preferred_pose
+
             poses = stable_poses(part, tolerances)
-            stable = poses[0]
-            notes.append(f"--rest-on {rest}: resting on {stable.label}, the most probable of {len(poses)} stable poses "
-                         f"(probability {stable.probability:.3f})")
+            stable_list = tuple(poses)
+            stable = preferred_pose(poses)
+            if stable is poses[0]:
+                notes.append(f"--rest-on {rest}: resting on {stable.label}, the most probable of {len(poses)} stable poses "
+                             f"(probability {stable.probability:.3f}, margin {stable.margin:.3f})")
+            else:
+                notes.append(f"--rest-on {rest}: resting flat on {stable.label} (probability {stable.probability:.3f}, "
+                             f"margin {stable.margin:.3f}) rather than on {poses[0].label} (probability "
+                             f"{poses[0].probability:.3f}, margin {poses[0].margin:.3f}): within a factor of "
+                             f"{REST_PREFERENCE_FACTOR:g} as probable and more stable")
         else:
             notes.append(f"--rest-on {rest}: resting on {stable.label} (probability {stable.probability:.3f})")
         placement = place(part, np.asarray(stable.down), yaw_deg=setup.yaw_deg, position_mm=setup.position_mm,
@@ -320,10 +480,31 @@ def plan(
     t0 = time.perf_counter()
     posing_time[0] = 0.0
 
-    def interferes(grip: Evaluation, clamp: Evaluation):
-        return _interference(by_id[grip.candidate], grip, by_id[clamp.candidate], clamp, g, v)
+    ho = None
+    if handover == "faces":
+        def interferes(grip: Evaluation, clamp: Evaluation):
+            return _faces_interference(by_id[grip.candidate], grip, by_id[clamp.candidate], clamp, g, v)
+    else:
+        from .poses import Floor, grasp_poses
+
+        def repose(cand, cpose):
+            t = time.perf_counter()
+            c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
+            opts = grasp_options or GraspOptions()
+            # the fingertips clear the jaw tops by the table clearance, and the pads' lower
+            # edge (tip_margin above the tips) the jaws' patches by the hand-over clearance
+            lift = max(opts.table_clearance, handover_clearance - g.tip_margin)
+            floor = Floor("vise jaws", c2v, v.grip_band + lift, g.retreat)
+            found, _ = grasp_poses(part, cand, g, placement, scene, ray, opts, tolerances, load, floors=(floor,))
+            posing_time[0] += time.perf_counter() - t
+            return found
+
+        ho = _Handover(by_id, g, v, handover_clearance, repose if geometry else None)
+        interferes = ho
 
     selection = select(rank_g, rank_c, None, None, interferes)
+    if ho is not None and ho.extra and rank_g is not None:
+        rank_g.extend_poses(ho.extra)
     grips = tuple(rank_g.evaluations()) if rank_g is not None else None
     clamps = tuple(rank_c.evaluations()) if rank_c is not None else None
     grip_scores = _all_scores(grips, rank_g, grip_score, scoring)
@@ -336,6 +517,12 @@ def plan(
         pose = grips[selection.grip - 1].poses[selection.grip_pose]
         grips[selection.grip - 1].details["ferrari_canny_epsilon"] = ferrari_canny(
             pose.patches, cand.contact2part, cand.width, part.centroid, g.friction, part.radius)
+    if selection.status == "no_handover":
+        selection = _explain_handover(selection, part, by_id, grips, clamps, ho, g, v, handover_clearance,
+                                      dict(setup=setup, rest_on=rest, stable=stable, expose=exposed, scoring=scoring,
+                                           tolerances=tolerances, grasp_options=grasp_options, posing=posing,
+                                           handover=handover, handover_clearance=handover_clearance,
+                                           min_contact_width=min_contact_width) if suggest else None)
     lazy = posing_time[0]
     timings["select"] = time.perf_counter() - t0 - lazy
     timings["filter"] += lazy  # best-first posing is filtering, done on demand
@@ -353,6 +540,7 @@ def plan(
         selection=selection,
         timings=timings,
         notes=tuple(notes) + tuple(part.warnings),
+        stable_poses=stable_list,
     )
 
 

@@ -10,8 +10,11 @@ Grasps (gripper frame: origin between the pads, z = approach, y = closing):
   both faces and every gripper box clears the table by ``table_clearance``; where no
   such point exists (a face smaller than the pad, a part lower than the pad is tall)
   the pad overhangs the face: it slides until the fingertips clear the table and the
-  contact that remains is judged (``small_contact`` when a patch spans less than
-  ``Gripper.min_contact`` of the pad across its narrow side, see :func:`_reach`);
+  contact that remains is judged by force: ``small_contact`` when a patch is narrower
+  than ``Gripper.min_contact_width`` across its narrow side, or cannot carry the
+  gripper's least force within ``Gripper.max_pressure`` (see :func:`contact_width`,
+  :func:`pad_force`); the force commanded is at most the pressure limit times the
+  patch area, and the mechanics judge whether that holds (``slips``);
 - then the fingers and palm are checked against the part along the approach, while
   closing and at the grasp (``collision_part``, ``finger_does_not_fit``) and against
   the table (``collision_table``).
@@ -35,11 +38,12 @@ from .devices import Gripper, Vise
 from .extract import Candidate
 from .geometry import compose, frame, invert, pose_dict, readonly, transform_points
 from .part import Part
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
+from .tolerances import DEFAULT_TOLERANCES, Tolerances, significant
 from .world import Placement
 
 __all__ = ["GraspOptions", "GraspPose", "ClampPose", "PoseTrial", "Load", "grasp_poses", "clamp_poses", "pad_polygon",
-           "pose_quality", "clamp_quality", "QUALITY_WEIGHTS", "CLAMP_WEIGHTS"]
+           "pose_quality", "clamp_quality", "QUALITY_WEIGHTS", "CLAMP_WEIGHTS", "Floor",
+           "contact_width", "pad_force"]
 
 
 @dataclass(frozen=True)
@@ -256,11 +260,16 @@ def grasp_poses(
     options: GraspOptions = GraspOptions(),
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     load: Load | None = None,
+    floors: Sequence["Floor"] = (),
 ) -> tuple[list[GraspPose], list[PoseTrial]]:
     """Feasible grasp poses for a candidate (best first) and every pose tried.
 
     With a ``load`` each pose is also judged by the mechanics (``slips`` when the
-    patches cannot hold it) and ranked by :func:`pose_quality`."""
+    patches cannot hold it) and ranked by :func:`pose_quality`.
+
+    ``floors``: more planes every gripper box must stay above, besides the table (e.g.
+    the tops of the vise jaws at the hand-over, see :class:`Floor`); the pad placement
+    solves against all of them at once, each being a half-plane of pad centres."""
     import shapely
     from shapely.geometry import Point
 
@@ -312,40 +321,51 @@ def grasp_poses(
             approach_world = c2w[:3, :3] @ rot[:, 2]
             if approach_world[2] > math.sin(math.radians(tolerances.angular_deg)):
                 continue  # comes from below the table
-        # table constraint: the lowest gripper point is linear in the pad centre p
-        halfplane = None
-        line = None
-        clear_at0 = None
+        # table (and other floors): the lowest gripper point is linear in the pad centre p,
+        # so each floor is a half-plane of pad centres
+        g2c0 = np.eye(4)
+        g2c0[:3, :3] = rot
+        constraints = []  # (floor, slope (2,), lowest z at p = 0)
         if c2w is not None:
-            g2c0 = np.eye(4)
-            g2c0[:3, :3] = rot
-            g2w0 = compose(c2w, g2c0)
-            configs = [(gripper_boxes(gripper, width + 2 * gap), 0.0), (gripper_boxes(gripper, pre_opening), 0.0),
-                       (gripper_boxes(gripper, pre_opening), -gripper.approach)]
-            low = math.inf
-            for boxes, dz in configs:
-                shift = np.eye(4)
-                shift[2, 3] = dz
-                f = compose(g2w0, shift)
-                low = min(low, min(lowest_z(b, f) for b in boxes))
-            clear_at0 = low
-            slope = np.array([c2w[2, 0], c2w[2, 2]])  # d(lowest z)/d(p) for p in (x, z)
-            halfplane = _halfplane(slope, options.table_clearance - low, bound)
-            line = (slope, options.table_clearance - low)
-        p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, line, halfplane,
+            constraints.append((Floor("table", c2w, options.table_clearance, gripper.approach), *_lowest_linear(
+                gripper, compose(c2w, g2c0), c2w, width + 2 * gap, pre_opening, gripper.approach)))
+        for fl in floors:
+            constraints.append((fl, *_lowest_linear(gripper, compose(fl.contact2floor, g2c0), fl.contact2floor,
+                                                   width + 2 * gap, pre_opening, fl.back)))
+        lines_c = [(slope, fl.clearance - low) for fl, slope, low in constraints]
+        halfplane = None
+        for ln in lines_c:
+            hp = _halfplane(ln[0], ln[1], bound)
+            halfplane = hp if halfplane is None else halfplane.intersection(hp)
+        p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, lines_c, halfplane,
                        exact=any(lines), slack=tolerances.linear_mm)
         if p is None:
-            trials.append(PoseTrial(label, (("collision_table", "no pad position touches the faces with the fingertips above the table"),)))
+            where = " and ".join(fl.name for fl, _, _ in constraints) or "table"
+            trials.append(PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),)))
             continue
         pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height)
         patch_a = pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3)
         patch_b = pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3)
         frac = (_fraction(patch_a, pad_area, lines[0], x2, z2, gripper), _fraction(patch_b, pad_area, lines[1], x2, z2, gripper))
         failures: list[tuple[str, str]] = []
-        reach = (_reach(patch_a, lines[0], frac[0], gripper), _reach(patch_b, lines[1], frac[1], gripper))
-        if min(reach) < gripper.min_contact:
-            failures.append(("small_contact", f"the contacts span {100 * reach[0]:.0f}% and {100 * reach[1]:.0f}% of the pad "
-                                              f"across their narrow side (minimum {100 * gripper.min_contact:.0f}%)"))
+        # the squeeze passes where the two patches face each other: on two flat faces the
+        # pads' pressure resultants must line up, so the width and the force that count are
+        # those of the patches' common part (a line contact is judged on its own patch)
+        carrying = (patch_a, patch_b)
+        if not lines[0] and not lines[1]:
+            common = patch_a.intersection(patch_b, grid_size=tolerances.linear_mm * 1e-3)
+            carrying = (common, common)
+        widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
+        reach = tuple(min(1.0, w / min(gripper.pad_width, gripper.pad_height)) for w in widths)
+        force = pad_force(gripper, carrying, lines)
+        if min(widths) < gripper.min_contact_width - 1e-9:
+            failures.append(("small_contact", f"the contacts are {widths[0]:.2f} and {widths[1]:.2f} mm across their narrow "
+                                              f"side (minimum {gripper.min_contact_width:g} mm)"))
+        elif force < gripper.min_grip_force - 1e-9 or force <= 0:
+            areas = [float(x.area) for x in carrying]
+            failures.append(("small_contact", f"the contacts of {areas[0]:.2f} and {areas[1]:.2f} mm² carry at most "
+                                              f"{force:.1f} N at the pad's {gripper.max_pressure:g} MPa; the gripper's "
+                                              f"least force is {gripper.min_grip_force:g} N"))
         g2c = np.eye(4)
         g2c[:3, :3] = rot
         g2c[:3, 3] = [p[0], 0.0, p[1]]
@@ -354,13 +374,16 @@ def grasp_poses(
         back[2, 3] = -gripper.approach
         pre2p = compose(g2p, back)
         clearance = None
-        if c2w is not None:
-            clearance = clear_at0 + float(np.array([c2w[2, 0], c2w[2, 2]]) @ p)
-            if clearance < options.table_clearance - 1e-6:
-                failures.append(("collision_table", f"the {'fingertips' if clearance > -1 else 'gripper'} would be {clearance:.2f} mm "
-                                                    f"above the table (minimum {options.table_clearance:g} mm)"))
+        for fl, slope, low in constraints:
+            height = low + float(slope @ p)
+            if fl.name == "table":
+                clearance = height
+            if height < fl.clearance - 1e-6:
+                failures.append(("collision_table", f"the {'fingertips' if height > -1 else 'gripper'} would be {height:.2f} mm "
+                                                    f"above the {fl.name} (minimum {fl.clearance:g} mm)"))
         # finger access: free space in front of each face over the pad
         needed = gripper.pad_thickness + gripper.finger_thickness + gap
+        tight = []
         for side, (gap_pts, free) in enumerate(access):
             if len(gap_pts) == 0:
                 continue
@@ -368,8 +391,10 @@ def grasp_poses(
             if inside.any():
                 worst = float(free[inside].min())
                 if worst < needed:
-                    failures.append(("finger_does_not_fit", f"finger {side + 1} needs {needed:.2f} mm in front of face "
-                                                            f"{cand.faces[side]} but has {worst:.2f} mm (a slot or pocket)"))
+                    tight.append(f"finger {side + 1} needs {needed:.2f} mm in front of face {cand.faces[side]} "
+                                 f"but has {worst:.2f} mm")
+        if tight:  # one failure per approach, however many fingers (counts stay per approach)
+            failures.append(("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)"))
         if scene is not None and not any(code == "finger_does_not_fit" for code, _ in failures):
             hit = scene.hits(gripper_boxes(gripper, width + 2 * gap), g2p)
             hit += scene.hits(approach_boxes(gripper, pre_opening, gripper.approach), g2p)
@@ -383,11 +408,12 @@ def grasp_poses(
             from .mechanics import holding
 
             hold = holding((patch_a, patch_b), c2p, part.centroid, load.mass, friction=gripper.friction,
-                           force=gripper.grip_force, up=load.up, acceleration=load.acceleration)
+                           force=force, up=load.up, acceleration=load.acceleration)
             if not hold.holds:
+                limited = "" if force >= gripper.grip_force - 1e-9 else f" (its {gripper.grip_force:g} N limited by the pad pressure)"
                 failures.append(("slips", f"holds {hold.safety:.2f}× the worst load ({load.mass:.3f} kg at "
                                           f"{load.acceleration / 9.80665:.2g} g extra): needs {hold.force_needed:.1f} N per pad, "
-                                          f"the gripper gives {gripper.grip_force:g} N"))
+                                          f"the gripper gives {force:.1f} N{limited}"))
         if failures:
             trials.append(PoseTrial(label, tuple(failures)))
             continue
@@ -400,6 +426,10 @@ def grasp_poses(
         quality, terms = pose_quality(part, gripper, hold, frac, center3, clearance, from_above)
         details = {"holding": hold.to_dict()} if hold is not None else {}
         details["span"] = reach
+        details["contact_width_mm"] = [round(float(w), 6) for w in widths]
+        details["grip_force_N"] = round(float(force), 6)
+        if floors:
+            details["floors"] = [fl.name for fl in floors]
         details["quality_terms"] = {k: round(v, 6) for k, v in terms.items()}
         poses.append(GraspPose(
             candidate=cand.id, approach_deg=phi_deg, gripper2part=readonly(g2p), pregrasp2part=readonly(pre2p),
@@ -410,9 +440,7 @@ def grasp_poses(
             details=details, holding=hold,
         ))
         trials.append(PoseTrial(label, ()))
-    from .select import score_key
-
-    poses.sort(key=lambda q: (-score_key(q.quality), q.approach_deg))
+    poses.sort(key=lambda q: (-significant(q.quality), q.approach_deg))
     return poses[: options.max_poses], trials
 
 
@@ -459,25 +487,6 @@ def _fraction(patch, pad_area: float, line: bool, x2, z2, gripper: Gripper) -> f
     return float(min(1.0, patch.area / (LINE_WIDTH * chord)))
 
 
-def _reach(patch, line: bool, fraction: float, gripper: Gripper) -> float:
-    """How far a contact patch spans the pad, 0…1, the measure ``small_contact`` uses.
-
-    For a patch on a face: the patch's narrow side (the short side of its minimum
-    rotated rectangle) over the pad's short side.  So a 10 mm part held in a 22 mm pad
-    (a 10 × 8 patch: 36 %) passes, while a pad hanging over a 3 mm edge (15 %) or
-    touching a corner fails.  For a line contact: the length of line under the pad over
-    the pad's chord along it.
-    """
-    if line:
-        return fraction
-    if patch is None or patch.is_empty or patch.area <= 0:
-        return 0.0
-    rect = patch.minimum_rotated_rectangle
-    xy = np.asarray(rect.exterior.coords)[:4] if rect.geom_type == "Polygon" else np.zeros((4, 2))
-    sides = np.linalg.norm(np.diff(np.vstack([xy, xy[:1]]), axis=0), axis=1)
-    return float(min(1.0, sides.min() / min(gripper.pad_width, gripper.pad_height)))
-
-
 def _nearest(geom, target: np.ndarray) -> np.ndarray:
     from shapely.geometry import Point
     from shapely.ops import nearest_points
@@ -500,11 +509,76 @@ def _boundary_points(geom) -> np.ndarray:
     return np.vstack(pts) if pts else np.zeros((0, 2))
 
 
-def _satisfies(p: np.ndarray, line) -> bool:
-    return line is None or float(line[0] @ p) >= line[1] - 1e-9
+def _satisfies(p: np.ndarray, lines) -> bool:
+    return all(float(n @ p) >= off - 1e-9 for n, off in lines)
 
 
-def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper: Gripper, line, halfplane, exact=False,
+@dataclass(frozen=True)
+class Floor:
+    """A plane every gripper box must stay above: the table at the pick, or the tops
+    of the vise jaws at the hand-over.
+
+    contact2floor : (4, 4) the candidate's contact frame in a frame whose z is up and
+        whose z = 0 is the floor.
+    clearance : the least height of any box above it (mm).
+    back : how far the open gripper moves back along -z from the grasp (approach at
+        the table, retreat at the vise), mm.
+    """
+
+    name: str
+    contact2floor: np.ndarray
+    clearance: float
+    back: float
+
+
+def _lowest_linear(gripper: Gripper, g2f0: np.ndarray, c2f: np.ndarray, closed: float, pre_opening: float,
+                   back: float) -> tuple[np.ndarray, float]:
+    """(slope (2,), lowest z at p = 0): the lowest point of every gripper box (closed,
+    open, and open moved back by ``back``) above a floor is ``low + slope · p`` for a
+    pad centre p in contact (x, z): the boxes translate with p, their orientation does
+    not change."""
+    configs = [(gripper_boxes(gripper, closed), 0.0), (gripper_boxes(gripper, pre_opening), 0.0),
+               (gripper_boxes(gripper, pre_opening), -back)]
+    low = math.inf
+    for boxes, dz in configs:
+        shift = np.eye(4)
+        shift[2, 3] = dz
+        f = compose(g2f0, shift)
+        low = min(low, min(lowest_z(b, f) for b in boxes))
+    return np.array([c2f[2, 0], c2f[2, 2]]), low
+
+
+def contact_width(patch, line: bool) -> float:
+    """How wide a contact patch is (mm), the measure ``small_contact`` uses: for a patch
+    on a face the short side of its minimum rotated rectangle, for a line contact the
+    length of line under the pad."""
+    if patch is None or patch.is_empty or patch.area <= 0:
+        return 0.0
+    if line:
+        from .contacts import LINE_WIDTH
+
+        return float(patch.area / LINE_WIDTH)
+    rect = patch.minimum_rotated_rectangle
+    if rect.geom_type != "Polygon":
+        return 0.0
+    xy = np.asarray(rect.exterior.coords)[:4]
+    sides = np.linalg.norm(np.diff(np.vstack([xy, xy[:1]]), axis=0), axis=1)
+    return float(sides.min())
+
+
+def pad_force(gripper: Gripper, patches, lines=(False, False)) -> float:
+    """The force (N per pad) to command on these patches: the gripper's grip force, at
+    most the pad's allowed pressure times the smaller patch area.  Line contacts (a pad
+    on a cylinder) carry the full force: their real patch is the elastic flattening of
+    the pad, not the nominal strip."""
+    cap = math.inf
+    for patch, line in zip(patches, lines):
+        if not line:
+            cap = min(cap, gripper.max_pressure * float(patch.area))
+    return float(min(gripper.grip_force, cap))
+
+
+def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper: Gripper, lines, halfplane, exact=False,
                slack: float = 0.0):
     """The pad centre (contact x, z) for one approach, or None if no position touches
     the faces above the table.
@@ -529,7 +603,7 @@ def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper
     fits = (span_u >= gripper.pad_width - 1e-9) and (span_v >= gripper.pad_height - 1e-9)
     if fits:
         q = _nearest(overlap, target)
-        if _satisfies(q, line) and overlap.contains(pad_polygon(q, x2, z2, gripper.pad_width, gripper.pad_height)):
+        if _satisfies(q, lines) and overlap.contains(pad_polygon(q, x2, z2, gripper.pad_width, gripper.pad_height)):
             return q
     if fits and span_u >= gripper.pad_width + slack and span_v >= gripper.pad_height + slack:
         kernel = np.array([x2 * s1 * gripper.pad_width / 2 + z2 * s2 * gripper.pad_height / 2
@@ -542,16 +616,16 @@ def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper
     # the positions where the pad can touch the overlap lie in this box (pad axes)
     lo_u, hi_u = float(pu.min()) - gripper.pad_width / 2, float(pu.max()) + gripper.pad_width / 2
     lo_v, hi_v = float(pv.min()) - gripper.pad_height / 2, float(pv.max()) + gripper.pad_height / 2
-    return _best_overhang((lo_u, hi_u, lo_v, hi_v), region_a, region_b, target, x2, z2, gripper, line, exact)
+    return _best_overhang((lo_u, hi_u, lo_v, hi_v), region_a, region_b, target, x2, z2, gripper, lines, exact)
 
 
-def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper, line, exact: bool = False) -> np.ndarray | None:
+def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper, lines, exact: bool = False) -> np.ndarray | None:
     """Where the pad, overhanging, covers the most of both faces (ties: nearest target);
     None if no position above the table touches both.
 
     ``box_uv`` bounds the pad centres that can touch the overlap, in pad axes (along
-    x2, along z2); ``line`` is the table constraint (n, offset): n·p ≥ offset, or None.
-    A coarse 7 × 7 grid, each point pushed onto the table line if below it (where the
+    x2, along z2); ``lines`` are the floor constraints (n, offset): n·p ≥ offset.
+    A coarse 7 × 7 grid, each point pushed onto the floor lines if below them (where the
     best overhang usually is), then a 5 × 5 refinement around the best point.
     """
     import shapely
@@ -561,14 +635,21 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     b = z2[None, :] * gripper.pad_height / 2
 
     def snap(pts):
-        if line is None:
-            return pts
-        n, off = line
-        nn = float(n @ n)
-        if nn < 1e-18:
-            return pts
-        gap = off - pts @ n
-        return pts + np.where(gap > 0, gap + 1e-9, 0.0)[:, None] * (n / nn)[None, :]
+        # push each point onto every floor's line it is below (twice round with two
+        # floors), then keep those that satisfy all
+        for _ in range(2 if len(lines) > 1 else 1):
+            for n, off in lines:
+                nn = float(n @ n)
+                if nn < 1e-18:
+                    continue
+                gap = off - pts @ n
+                pts = pts + np.where(gap > 0, gap + 1e-9, 0.0)[:, None] * (n / nn)[None, :]
+        if len(lines) > 1:
+            ok = np.ones(len(pts), dtype=bool)
+            for n, off in lines:
+                ok &= pts @ n >= off - 1e-6
+            pts = pts[ok]
+        return pts
 
     # cover is estimated from a 12 × 12 grid of cell centres over each pad: point
     # tests on prepared geometry are ~100× cheaper than polygon overlays, and the
@@ -744,11 +825,9 @@ def clamp_poses(
         poses.append(ClampPose(candidate=cand.id, part2vise=readonly(p2v), support=tuple(f.name for f in faces),
                                depth=depth, contact_area=area, patches=tuple(patches), quality=quality, terms=terms))
         trials.append(PoseTrial(label, ()))
-    from .select import score_key
-
     # ties go by the support faces' positions in the part, never by their names
     index = {f.name: f.index for f in part.faces}
-    poses.sort(key=lambda q: (-score_key(q.quality), tuple(index[n] for n in q.support)))
+    poses.sort(key=lambda q: (-significant(q.quality), tuple(index[n] for n in q.support)))
     return poses, trials
 
 

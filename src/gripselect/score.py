@@ -25,10 +25,18 @@ import numpy as np
 
 from .extract import Candidate
 from .part import Part
+from .tolerances import SCORE_DIGITS, significant
 
-__all__ = ["Score", "seed_score", "pose_score", "robust_grip_score", "grip_bound", "clamp_bound", "SCORERS", "SEED_CAP"]
+__all__ = ["Score", "seed_score", "pose_score", "robust_grip_score", "grip_bound", "clamp_bound", "SCORERS", "SEED_CAP", "score_key", "SCORE_DIGITS"]
 
 SEED_CAP = 99.99
+
+
+def score_key(value: float) -> float:
+    """A score rounded for ranking: scores are compared at SCORE_DIGITS significant
+    digits, ties going to the lower candidate id."""
+    return significant(value, SCORE_DIGITS)
+
 MM_PER_IN = 25.4
 
 

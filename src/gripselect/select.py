@@ -12,17 +12,21 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 from .constraints import Evaluation
-from .score import Score
+from .score import Score, score_key
 
 __all__ = ["Selection", "select", "rank", "Ranking", "score_key"]
 
-STATUSES = ("ok", "no_clamp", "no_grip")
+STATUSES = ("ok", "no_clamp", "no_grip", "no_handover")
 
 
 @dataclass(frozen=True)
 class Selection:
-    """status : ``ok``, ``no_clamp`` or ``no_grip``.
+    """status : ``ok``, ``no_clamp``, ``no_grip`` or ``no_handover`` (practical grips
+        and practical clamps exist, but no grip can hand the part over into a clamp).
     clamp, grip : candidate ids (None when not selected or no such device).
+    pick_grip : with ``no_handover``, the best practical grip on its own (it can pick
+        the part from the table, but not leave it in the vise).
+    suggestions : with ``no_handover``, measured changes that would make it work.
     reasons : why, in words.
     skipped : (grip id, why) for the better grips passed over because they interfere
         with the chosen clamp.
@@ -38,16 +42,9 @@ class Selection:
     clamp_pose: int | None = None
     grip_pose: int | None = None
     skipped_clamps: tuple[tuple[int, str], ...] = ()
-
-
-#: scores are compared after rounding to this many significant digits, so that two
-#: candidates equal in exact arithmetic tie (and go by id) whatever the float noise
-SCORE_DIGITS = 6
-
-
-def score_key(value: float) -> float:
-    """A score rounded for ranking (see SCORE_DIGITS)."""
-    return float(f"{value:.{SCORE_DIGITS}g}")
+    pick_grip: int | None = None
+    pick_grip_pose: int | None = None
+    suggestions: tuple[str, ...] = ()
 
 
 def rank(evaluations: Sequence[Evaluation], scores: Mapping[int, Score]) -> list[Evaluation]:
@@ -123,6 +120,16 @@ class Ranking:
     def exhausted(self) -> bool:
         """True when every candidate has been completed and ranked."""
         return not self._heap
+
+    def extend_poses(self, extra: Mapping[int, Sequence]) -> None:
+        """Append poses found later (e.g. re-posed for the hand-over) to evaluations."""
+        import dataclasses
+
+        for cid, poses in extra.items():
+            ev = self._evals[cid]
+            details = dict(ev.details)
+            details["handover_poses"] = len(poses)
+            self._evals[cid] = dataclasses.replace(ev, poses=tuple(ev.poses) + tuple(poses), details=details)
 
     def evaluations(self) -> list[Evaluation]:
         """Every evaluation, in candidate order: completed, or still pending."""
@@ -245,8 +252,10 @@ def select(
             first_skipped = skipped
         passed_over.append((c.candidate, f"all {_grips_tried(rg, per_clamp)} interfere with it"))
     reasons.append(f"clamp #{first_c.candidate}: the best of {rc.count()} practical clamp(s)")
-    reasons.append(f"all {_grips_tried(rg, per_clamp)} interfere with clamp #{first_c.candidate}"
+    reasons.append(f"grip #{first_g.candidate}: the best of {rg.count()} practical grip(s) on its own")
+    reasons.append(f"no hand-over: all {_grips_tried(rg, per_clamp)} interfere with clamp #{first_c.candidate}"
                    + (f" and with the next {tried - 1} clamp(s)" if tried > 1 else ""))
-    return Selection(status="no_grip", clamp=first_c.candidate, grip=None, reasons=tuple(reasons),
+    return Selection(status="no_handover", clamp=first_c.candidate, grip=None, reasons=tuple(reasons),
                      skipped=tuple(first_skipped), clamp_pose=0 if first_c.poses else None,
-                     skipped_clamps=tuple(passed_over))
+                     skipped_clamps=tuple(passed_over), pick_grip=first_g.candidate,
+                     pick_grip_pose=0 if first_g.poses else None)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Tolerances", "DEFAULT_TOLERANCES"]
+__all__ = ["Tolerances", "DEFAULT_TOLERANCES", "SCORE_DIGITS", "significant"]
 
 
 @dataclass(frozen=True)
@@ -50,3 +50,14 @@ class Tolerances:
 
 
 DEFAULT_TOLERANCES = Tolerances()
+
+
+#: scores and pose qualities are compared after rounding to this many significant
+#: digits, so that two values equal in exact arithmetic tie (and go by id) whatever the
+#: float noise (snap-rounded overlays move areas by about 1e-6)
+SCORE_DIGITS = 6
+
+
+def significant(value: float, digits: int = SCORE_DIGITS) -> float:
+    """``value`` rounded to ``digits`` significant digits (for ranking ties)."""
+    return float(f"{value:.{digits}g}")

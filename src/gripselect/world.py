@@ -82,6 +82,8 @@ class StablePose:
     down: np.ndarray
     probability: float
     faces: tuple[str, ...]
+    margin: float = 0.0
+    planar: bool = False
 
     @property
     def label(self) -> str:
@@ -141,9 +143,56 @@ def stable_poses(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES) -> lis
             best = np.asarray(planar[0].normal)
         elif len(faces) == 1 and part.face(faces[0]).kind == "cylinder":
             best = _snap_roll(part, part.face(faces[0]), best)
-        out.append(StablePose(down=readonly(best), probability=total, faces=faces))
+        on_plane = bool(planar) and len(faces) == 1
+        out.append(StablePose(down=readonly(best), probability=total, faces=faces,
+                              margin=stability_margin(part, best, tolerances), planar=on_plane))
     out.sort(key=lambda sp: (-round(sp.probability, 9), sp.faces))
     return out
+
+
+#: ``--rest-on auto`` takes a pose flat on a planar face over the most probable one when
+#: it is at least 1 / REST_PREFERENCE_FACTOR as probable and stands more stably (a
+#: larger margin): people lay a flange on its face, not rolling on its rim and hub
+REST_PREFERENCE_FACTOR = 1.25
+
+
+def stability_margin(part: Part, down: np.ndarray, tolerances: Tolerances = DEFAULT_TOLERANCES) -> float:
+    """How stably the part stands resting along ``down`` (part frame, onto the table):
+    the smallest distance from the centre of mass's projection to the edge of the
+    support polygon (the convex hull of the points on the table), over the centre of
+    mass's height above the table; 0 for a line or point of support (a part rolling on
+    a cylinder), negative when the projection falls outside (not a rest at all).
+    Dimensionless: tan of the tilt that would topple it."""
+    from shapely.geometry import MultiPoint, Point
+
+    from .geometry import plane_basis
+
+    d = unit(np.asarray(down, dtype=float))
+    h = part.vertices @ d
+    top = float(h.max())
+    scale = max(1.0, float(np.ptp(part.vertices, axis=0).max()))
+    on = part.vertices[h >= top - max(tolerances.linear_mm, 1e-6 * scale)]
+    u, v = plane_basis(d)
+    hull = MultiPoint([(float(x), float(y)) for x, y in zip(on @ u, on @ v)]).convex_hull
+    height = top - float(part.centroid @ d)
+    if hull.geom_type != "Polygon" or hull.area <= tolerances.area_mm2 or height <= 0:
+        return 0.0
+    c = Point(float(part.centroid @ u), float(part.centroid @ v))
+    dist = float(hull.exterior.distance(c))
+    return (dist if hull.contains(c) else -dist) / height
+
+
+def preferred_pose(poses: list[StablePose]) -> StablePose:
+    """The pose ``--rest-on auto`` uses: the most probable, unless a pose flat on a
+    planar face is within REST_PREFERENCE_FACTOR of its probability and has a larger
+    stability margin (then the most probable such pose)."""
+    best = poses[0]
+    if best.planar:
+        return best
+    for sp in poses[1:]:
+        if sp.planar and sp.probability * REST_PREFERENCE_FACTOR >= best.probability and sp.margin > best.margin:
+            return sp
+    return best
 
 
 def _snap_roll(part, face, down: np.ndarray) -> np.ndarray:

@@ -162,6 +162,9 @@ def plan_to_dict(plan) -> dict:
             "table_normal": _vec(placement.up) if placement is not None else None,
             "resting_faces": list(placement.faces) if placement is not None else [],
             "rest_probability": _r(placement.probability) if placement is not None and placement.probability is not None else None,
+            "stable_poses": [{"faces": list(sp.faces), "name": sp.label, "probability": _r(sp.probability),
+                              "margin": _r(sp.margin), "planar": sp.planar, "down": _vec(sp.down)}
+                             for sp in plan.stable_poses],
             "part2world": pose_dict(placement.part2world) if placement is not None else None,
             "material": setup.material,
             "density_kg_m3": _r(setup.density),
@@ -181,6 +184,8 @@ def plan_to_dict(plan) -> dict:
             "reasons": list(sel.reasons),
             "skipped": [{"candidate": cid, "reason": why} for cid, why in sel.skipped],
             "skipped_clamps": [{"candidate": cid, "reason": why} for cid, why in sel.skipped_clamps],
+            "pick_grip": chosen(sel.pick_grip, grips, sel.pick_grip_pose),
+            "suggestions": list(sel.suggestions),
         },
         "timings_s": {k: _r(v, 6) for k, v in plan.timings.items()},
         "notes": list(plan.notes),

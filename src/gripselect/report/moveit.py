@@ -51,19 +51,21 @@ def moveit_grasps(plan, *, tool_frame: str = "gripselect_gripper", limit: int | 
     sel = plan.selection
     grasps = []
     gripper = plan.setup.gripper
-    if sel.grip is not None and gripper is not None:
-        ev = plan.grips[sel.grip - 1]
+    # with no_handover the pick grasps (they pick the part, but cannot leave it in the vise)
+    gid, gpose = (sel.grip, sel.grip_pose) if sel.grip is not None else (sel.pick_grip, sel.pick_grip_pose)
+    if gid is not None and gripper is not None:
+        ev = plan.grips[gid - 1]
         poses = list(ev.poses)
-        if sel.grip_pose is not None and poses:
+        if gpose is not None and poses:
             # the pose chosen with the clamp first
-            poses = [poses[sel.grip_pose]] + [p for i, p in enumerate(poses) if i != sel.grip_pose]
-        score = plan.grip_scores[sel.grip].value
+            poses = [poses[gpose]] + [p for i, p in enumerate(poses) if i != gpose]
+        score = plan.grip_scores[gid].value
         for k, pose in enumerate(poses[:limit]):
             world = pose.gripper2world is not None
             frame_id = "world" if world else "part"
             g2f = pose.gripper2world if world else pose.gripper2part
             grasps.append({
-                "id": f"{plan.part.name}-c{sel.grip}-p{k}",
+                "id": f"{plan.part.name}-c{gid}-p{k}",
                 "pre_grasp_posture": _posture(pose.pre_opening),
                 "grasp_posture": _posture(pose.opening, gripper.grip_force),
                 "grasp_pose": _pose(g2f, frame_id),
@@ -86,4 +88,4 @@ def moveit_grasps(plan, *, tool_frame: str = "gripselect_gripper", limit: int | 
                 "max_contact_force": gripper.grip_force,
                 "allowed_touch_objects": [plan.part.name],
             })
-    return {"schema": MOVEIT_SCHEMA, "part": plan.part.name, "candidate": sel.grip, "grasps": grasps}
+    return {"schema": MOVEIT_SCHEMA, "part": plan.part.name, "candidate": gid, "status": sel.status, "grasps": grasps}

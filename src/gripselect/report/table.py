@@ -114,6 +114,29 @@ def candidate_table(plan, limit: int = 20) -> Table:
     return t
 
 
+def _grasp_lines(plan) -> list[str]:
+    """The selected (or, with no_handover, the pick) grasp's contact: area per pad, the
+    narrow width, and the grasp centre's distance from the centre of mass."""
+    import numpy as np
+
+    sel = plan.selection
+    out = []
+    for label, cid, idx in (("grip", sel.grip, sel.grip_pose), ("pick grip", sel.pick_grip, sel.pick_grip_pose)):
+        if cid is None or idx is None or plan.grips is None:
+            continue
+        ev = plan.grips[cid - 1]
+        if not ev.poses:
+            continue
+        pose = ev.poses[idx]
+        areas = " and ".join(f"{float(p.area):.1f}" for p in pose.patches)
+        widths = pose.details.get("contact_width_mm")
+        d = float(np.linalg.norm(np.asarray(pose.gripper2part)[:3, 3] - plan.part.centroid))
+        w = f", {min(widths):.1f} mm wide" if widths else ""
+        out.append(f"{label} #{cid}: contact {areas} mm²{w}, {d:.1f} mm from the centre of mass, "
+                   f"{pose.details.get('grip_force_N', 0):.0f} N per pad")
+    return out
+
+
 def _axis_text(axis) -> str:
     """'+x', '-y' for an axis along a coordinate axis, else '(0.71, 0.71, 0)'."""
     import numpy as np
@@ -132,6 +155,10 @@ def print_plan(plan, console: Console | None = None) -> None:
         console.print(candidate_table(plan))
     for reason in plan.selection.reasons:
         console.print(f"  {reason}")
+    for line in _grasp_lines(plan):
+        console.print(f"  {line}")
+    for s in plan.selection.suggestions:
+        console.print(f"  to fix: {s}")
     for note in plan.notes:
         console.print(Text(f"note: {note}", style="yellow"))
 

@@ -138,7 +138,7 @@ def plan_file_grasps(doc: dict, top: int = 1, where: str = "plan") -> list[PlanG
         index = next((i for i, p in enumerate(poses) if p == chosen["pose"]), 0)
         out.append(_grasp(doc, cands[cid], chosen["pose"], index, f"{where}: selection.grip"))
     practical = [c for c in cands.values() if isinstance(c.get("grip"), dict) and c["grip"].get("practical") and c["grip"].get("poses")]
-    from ..select import score_key
+    from ..score import score_key
 
     def order(c):  # the selector's order (select.rank): score at its ranking precision, then id
         score = c.get("score")

@@ -1,0 +1,228 @@
+"""Issue 13: hand-over by geometry, contact judged by force, honest partial answers,
+resting poses people use, counts that add up."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flatgen import box, prism, round_bar
+from gripselect.devices import load_gripper, load_vise
+from gripselect.handover import conflict, patch_distance
+from gripselect.planner import plan
+from gripselect.readers.flatfile import parse_flat
+
+DATA = Path(__file__).parent / "data"
+GRIPPER = load_gripper(DATA / "test-gripper.toml")
+VISE = load_vise(DATA / "test-vise.toml")
+PARTS = Path(__file__).resolve().parents[2] / "shared" / "parts"
+
+
+def part_of(text: str):
+    return parse_flat(text, units="mm")
+
+
+def chosen(p):
+    s = p.selection
+    gc, cc = p.candidate(s.grip), p.candidate(s.clamp)
+    gp = p.grips[s.grip - 1].poses[s.grip_pose]
+    cp = p.clamps[s.clamp - 1].poses[s.clamp_pose]
+    return gc, gp, cc, cp
+
+
+def test_round_shaft_grip_and_clamp_on_one_cylindrical_face_apart():
+    # a 203 mm long, 25.4 mm round shaft lying on the table: its side is one face, f1, so
+    # the thesis' rule forbids every pair; the pads and the jaws are far apart on it
+    shaft = part_of(round_bar(12.7, 203.2, name="shaft"))
+    p = plan(shaft, gripper="cdws-gripper", vise="cdws-vise", rest_on="auto")
+    assert p.selection.status == "ok", p.selection.reasons
+    gc, gp, cc, cp = chosen(p)
+    assert gc.faces == ("f1", "f1") and cc.faces == ("f1", "f1")
+    d = patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches)
+    assert d >= 5.0
+    # the thesis' rule, kept as handover="faces", refuses the same pair
+    faces = plan(shaft, gripper="cdws-gripper", vise="cdws-vise", rest_on="auto", handover="faces")
+    assert faces.selection.status == "no_handover"
+    assert any("shares face f1" in why for _, why in faces.selection.skipped)
+
+
+def test_seed_scoring_keeps_the_thesis_rule():
+    shaft = part_of(round_bar(12.7, 203.2, name="shaft"))
+    p = plan(shaft, gripper="cdws-gripper", vise="cdws-vise", rest_on="auto", scoring="seed")
+    assert p.selection.status == "no_handover"
+
+
+def test_fingers_hitting_the_jaws_are_refused_and_a_higher_pad_is_accepted():
+    # a 60 x 20 x 40 block: the best grasps on the table hold it at mid-height, where the
+    # 20 mm jaws of the vise would be; with no patch clearance asked, what refuses them is
+    # the fingers inside the jaws; a pad raised above the jaw tops hands over
+    part = part_of(box(60, 20, 40))
+    p = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", handover_clearance=0.0)
+    assert p.selection.status == "ok", p.selection.reasons
+    gc, gp, cc, cp = chosen(p)
+    ev = p.grips[p.selection.grip - 1]
+    assert gp.details.get("floors") == ["vise jaws"]  # found for the hand-over
+    table_poses = [q for q in ev.poses if "floors" not in q.details]
+    assert table_poses
+    for q in table_poses:
+        why = conflict(gc, q, cc, cp, GRIPPER, VISE, 0.0)
+        assert why is not None and why.kind == "bodies" and "jaw" in why.message
+    assert conflict(gc, gp, cc, cp, GRIPPER, VISE, 0.0) is None
+    # the raised pad: its lower edge above the jaw tops (20 mm) in the vise
+    g2v = cp.part2vise @ np.asarray(gp.gripper2part)
+    assert g2v[2, 3] - GRIPPER.pad_height / 2 >= VISE.grip_band
+    # and the patch clearance (default 5 mm) holds for the default plan
+    d = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z")
+    assert d.selection.status == "ok"
+    gc, gp, cc, cp = chosen(d)
+    assert patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches) >= 5.0 - 1e-9
+
+
+def test_ten_mm_block_is_gripped_by_the_2f85():
+    # the 22 mm pads cover less than a quarter of their width on a 10 mm block: the old
+    # fixed-fraction rule refused it; the patch carries the force and the part holds
+    p = plan(part_of(box(10, 10, 10)), gripper="robotiq-2f85", rest_on="-z")
+    assert p.selection.status == "ok", p.selection.reasons
+    pose = p.grips[p.selection.grip - 1].poses[p.selection.grip_pose]
+    assert pose.holding.holds
+    assert min(pose.details["contact_width_mm"]) >= 2.0
+
+
+def _sliver_part(overlap: float):
+    # a Z-shaped prism, 50 mm tall: its faces x = 0 (y 0…10) and x = 30 (y 10-overlap…20)
+    # face each other over a strip `overlap` wide
+    lo = 10 - overlap
+    return part_of(prism([(0, 0), (15, 0), (15, lo), (30, lo), (30, 20), (10, 20), (10, 10), (0, 10)], 50))
+
+
+def test_a_sliver_contact_is_refused():
+    p = plan(_sliver_part(0.25), gripper=GRIPPER, rest_on="f1")
+    cand = next(c for c in p.candidates if abs(c.axis[0]) > 0.99 and abs(c.width - 30) < 1e-6)
+    ev = p.grips[cand.id - 1]
+    assert not ev.practical
+    msg = next(f.message for f in ev.failures if f.code == "small_contact")
+    assert "0.25 and 0.25 mm across their narrow side (minimum 2 mm)" in msg
+    # the same pair 3 mm wide is accepted on its width, and its force is limited by the pad
+    # pressure (3 x 20 mm² at 5 MPa = 300 N is above the test gripper's 50 N: full force)
+    q = plan(_sliver_part(3.0), gripper=GRIPPER, rest_on="f1")
+    cand = next(c for c in q.candidates if abs(c.axis[0]) > 0.99 and abs(c.width - 30) < 1e-6)
+    assert "small_contact" not in q.grips[cand.id - 1].codes
+
+
+def test_min_contact_width_option_and_pressure_limit():
+    part = part_of(box(60, 3, 50))
+    ends = lambda p: next(c for c in p.candidates if abs(c.axis[0]) > 0.5)  # noqa: E731
+    p = plan(part, gripper=GRIPPER, rest_on="-z", min_contact_width=4.0)
+    assert "small_contact" in p.grips[ends(p).id - 1].codes
+    # a pad allowed only 0.5 MPa on the 3 mm wide ends: a 20 mm pad covers at most 3 mm x
+    # its 28.3 mm diagonal (turned 45°), 85 mm², so it carries at most 42.4 N, less than a
+    # 45 N least force; at 40 N the turned pad is enough, and the force it commands is
+    # what the patch carries, not the gripper's full 50 N
+    import dataclasses
+
+    soft = dataclasses.replace(GRIPPER, max_pressure=0.5, min_grip_force=45.0)
+    p = plan(part, gripper=soft, rest_on="-z")
+    ev = p.grips[ends(p).id - 1]
+    assert not ev.practical
+    msg = next(f.message for f in ev.failures if f.code == "small_contact")
+    assert "least force is 45 N" in msg
+    assert float(re.search(r"carry at most ([0-9.]+) N", msg).group(1)) <= 3 * 20 * 2 ** 0.5 * 0.5 + 1e-6
+    p = plan(part, gripper=dataclasses.replace(soft, min_grip_force=40.0), rest_on="-z")
+    ev = p.grips[ends(p).id - 1]
+    assert ev.practical
+    for pose in ev.poses:
+        assert 40.0 - 1e-6 <= pose.details["grip_force_N"] <= 0.5 * min(x.area for x in pose.patches) + 1e-6 < 50.0
+
+
+def test_pads_clear_of_the_jaws_patches_by_the_handover_clearance():
+    # 16 x 28 x 12 standing 8 mm above the test vise's jaws: a grasp above them has its
+    # pads within 5 mm of the jaws' patches (no_handover, with the measured reason), but
+    # passes with a 2 mm clearance (a setup option, task.handover_clearance)
+    part = part_of(box(16, 28, 12))
+    p = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", suggest=False)
+    assert p.selection.status == "no_handover"
+    assert any("no hand-over" in r for r in p.selection.reasons)
+    q = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", handover_clearance=2.0)
+    assert q.selection.status == "ok", q.selection.reasons
+    gc, gp, cc, cp = chosen(q)
+    d = patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches)
+    assert 2.0 - 1e-9 <= d < 5.0
+
+
+def test_handover_options_are_validated():
+    from gripselect.errors import UsageError
+
+    part = part_of(box(20, 20, 20))
+    with pytest.raises(UsageError, match="unknown handover 'nope'"):
+        plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", handover="nope")
+    with pytest.raises(UsageError, match="handover_clearance must be"):
+        plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", handover_clearance=float("inf"))
+
+
+def test_retired_min_contact_field_is_a_clear_error(tmp_path):
+    from gripselect.errors import DeviceError
+
+    text = (DATA / "test-gripper.toml").read_text().replace('friction = 0.8', 'friction = 0.8\nmin_contact = 0.25')
+    f = tmp_path / "g.toml"
+    f.write_text(text)
+    with pytest.raises(DeviceError, match=r"pad.min_contact: .*no longer used.*pad.min_contact_width"):
+        load_gripper(f)
+
+
+def test_counts_add_up():
+    # every "N of M" in a failure message counts the same thing on both sides
+    p = plan(part_of(prism([(0, 0), (40, 0), (40, 30), (25, 30), (25, 10), (15, 10), (15, 30), (0, 30)], 20)),
+             gripper=GRIPPER, vise=VISE, rest_on="f1", posing="all")
+    seen = 0
+    for ev in list(p.grips) + list(p.clamps):
+        for f in ev.failures:
+            for n, m in re.findall(r"(\d+) of (\d+)", f.message):
+                seen += 1
+                assert int(n) <= int(m), f.message
+    assert seen > 0
+
+
+def test_stable_poses_have_margins_and_names(tmp_path):
+    from gripselect.report.jsonout import plan_to_dict
+
+    p = plan(part_of(box(40, 30, 10)), gripper=GRIPPER, rest_on="auto")
+    doc = plan_to_dict(p)
+    poses = doc["setup"]["stable_poses"]
+    assert poses and poses[0]["name"] == "+".join(poses[0]["faces"])
+    # a 40 x 30 x 10 block flat on its big face: the centre of mass is 15 mm from the
+    # nearest edge of the support and 5 mm up, so the margin is 3
+    assert poses[0]["margin"] == pytest.approx(3.0, rel=1e-6)
+
+
+@pytest.mark.corpus
+@pytest.mark.slow
+def test_flange_rests_flat_and_hand_over_failure_is_honest(tmp_path):
+    src = PARTS / "io1-ug-214.stp"
+    if not src.exists():
+        pytest.skip(f"{src} is missing (../shared/parts)")
+    from gripselect.readers import read_part
+
+    part = read_part(src)
+    p = plan(part, gripper="robotiq-2f85", vise="orange-vise-ov6-200ds3", rest_on="auto")
+    # --rest-on auto lays the flange flat on f4, not rolling on its rim and hub
+    assert p.placement.faces == ("f4",)
+    assert p.selection.status == "no_handover"
+    assert p.selection.pick_grip is not None  # it gets a grip on its own
+    assert p.selection.suggestions
+    assert any("free above the jaws" in s for s in p.selection.suggestions)
+    # the CLI: exit 1, the pick grasps in the MoveIt file, and a warning
+    out = tmp_path / "grasps.json"
+    r = subprocess.run([str(Path(sys.executable).with_name("gripselect")), "plan", str(src), "--gripper", "robotiq-2f85",
+                        "--vise", "orange-vise-ov6-200ds3", "--rest-on", "auto", "--moveit", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "no_handover" and doc["grasps"]
+    assert "warning:" in r.stderr and "pick grasps" in r.stderr
+    assert "to fix:" in r.stdout
