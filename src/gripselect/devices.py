@@ -39,6 +39,9 @@ __all__ = [
     "builtin_devices",
     "parse_quantity",
     "MATERIALS",
+    "Tcp",
+    "Joints",
+    "parent2gripper",
 ]
 
 # -- quantities ------------------------------------------------------------------------------
@@ -262,6 +265,8 @@ class Gripper:
     payload: float
     mass: float
     path: str = ""
+    tcp: "Tcp | None" = None
+    joints: "Joints | None" = None
 
     kind = "gripper"
 
@@ -280,7 +285,7 @@ class Gripper:
         return self.tip_z - self.finger_length
 
     def summary(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "path"} | {"kind": "gripper"}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _NOT_SUMMARY} | {"kind": "gripper"}
 
 
 @dataclass(frozen=True)
@@ -311,6 +316,7 @@ class Vise:
     clamp_force: float
     body_length: float
     path: str = ""
+    tcp: "Tcp | None" = None
 
     kind = "vise"
 
@@ -320,7 +326,248 @@ class Vise:
         return self.jaw_height - self.floor_height
 
     def summary(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "path"} | {"kind": "vise"}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _NOT_SUMMARY} | {"kind": "vise"}
+
+
+# -- tool frames and joints ([tcp], [joints]) ----------------------------------------------------
+
+#: Gripper and Vise fields left out of summary(): not plain numbers (the plan JSON keeps its shape)
+_NOT_SUMMARY = {"path", "tcp", "joints"}
+
+_ROS_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+_TCP_KEYS = {"tcp.parent", "tcp.xyz", "tcp.rpy"}
+_JOINT_KEYS = {"joints.model", "joints.names", "joints.scale", "joints.offset", "joints.radius", "joints.phase",
+               "joints.lower", "joints.upper"}
+_FRAME_KEYS = {"gripper": _TCP_KEYS | _JOINT_KEYS, "vise": _TCP_KEYS}
+JOINT_MODELS = ("prismatic", "linkage")
+
+
+def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF's fixed-axis roll-pitch-yaw (rad): R = Rz(yaw) · Ry(pitch) · Rx(roll), (3, 3)."""
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
+
+
+@dataclass(frozen=True)
+class Tcp:
+    """Where gripselect's device frame sits on the device's parent link (``[tcp]``).
+
+    For a gripper the parent is the link the hand is mounted by (the end effector's
+    parent link in MoveIt: the flange, or the hand's base link) and the device frame is
+    gripselect's gripper frame (origin between the pads, z = approach, y = closing) with
+    the joints at zero; for a vise the parent is its base link and the device frame is
+    the vise frame.
+
+    parent : the parent link's name (a ROS name: letters, digits, _ and /).
+    xyz : (3,) the device frame's origin in the parent link, mm.
+    rpy : (3,) its orientation as URDF's ``<origin rpy>``: fixed-axis roll, pitch, yaw
+        in rad, R = Rz(yaw) · Ry(pitch) · Rx(roll).
+    """
+
+    parent: str
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def parent2device(self) -> np.ndarray:
+        """(4, 4) the device frame in the parent link (translation in mm)."""
+        m = np.eye(4)
+        m[:3, :3] = _rpy_matrix(*self.rpy)
+        m[:3, 3] = self.xyz
+        return m
+
+
+@dataclass(frozen=True)
+class Joints:
+    """The gripper's joints and the map from the opening to their positions (``[joints]``).
+
+    model ``prismatic``: one prismatic joint per finger (or one with a mimic); joint i's
+    position in metres is ``scale[i] · opening + offset[i]`` (opening in metres, offset
+    in mm in the file and here).
+
+    model ``linkage``: one revolute joint q (rad) drives both fingers on parallel
+    linkages (a parallelogram: the pads stay parallel).  Each pad face is at
+    ``opening/2 = offset + radius · cos(q + phase)`` from the centre plane, and the
+    pads move along the approach by ``radius · (sin(q + phase) − sin(lower + phase))``
+    from where they are at ``q = lower`` (where ``[tcp]`` is given).  offset, radius mm;
+    phase rad; q + phase must stay within [0, π] so that the map is one-to-one.
+
+    lower, upper : the joint limits (m for prismatic, rad for linkage); a position
+    outside is clamped to them (a closed 2F-85 rests at its 0.8 rad limit).
+    """
+
+    names: tuple[str, ...]
+    model: str
+    scale: tuple[float, ...] = ()
+    offset: tuple[float, ...] = ()
+    radius: float = 0.0
+    phase: float = 0.0
+    lower: float = -math.inf
+    upper: float = math.inf
+
+    @property
+    def joint_type(self) -> str:
+        """``prismatic`` (positions in m) or ``revolute`` (positions in rad)."""
+        return "prismatic" if self.model == "prismatic" else "revolute"
+
+    def _angle(self, opening_mm: float) -> float:
+        c = (opening_mm / 2.0 - self.offset[0]) / self.radius
+        q = math.acos(min(1.0, max(-1.0, c))) - self.phase
+        return min(self.upper, max(self.lower, q))
+
+    def positions(self, opening_mm: float) -> tuple[float, ...]:
+        """The joint positions (m or rad, in ``names`` order) for an opening between the
+        pads of ``opening_mm`` mm, clamped to [lower, upper]."""
+        if self.model == "prismatic":
+            return tuple(min(self.upper, max(self.lower, k * opening_mm / 1000.0 + o / 1000.0))
+                         for k, o in zip(self.scale, self.offset))
+        return (self._angle(opening_mm),)
+
+    def rise(self, opening_mm: float) -> float:
+        """How far (mm, along the gripper frame's +z) the pads' centre lies beyond where
+        ``[tcp]`` puts it, at this opening: 0 for prismatic fingers."""
+        if self.model == "prismatic":
+            return 0.0
+        q0 = self.lower if math.isfinite(self.lower) else 0.0
+        return self.radius * (math.sin(self._angle(opening_mm) + self.phase) - math.sin(q0 + self.phase))
+
+
+def parent2gripper(gripper: "Gripper", opening_mm: float) -> np.ndarray | None:
+    """(4, 4) gripselect's gripper frame in the gripper's parent link (``[tcp]``, mm) with
+    the pads ``opening_mm`` apart (a linkage moves them along the approach); None when
+    the device file has no ``[tcp]``."""
+    if gripper.tcp is None:
+        return None
+    m = gripper.tcp.parent2device.copy()
+    if gripper.joints is not None:
+        m[:3, 3] += m[:3, 2] * gripper.joints.rise(opening_mm)
+    return m
+
+
+def _ros_name(f: _Fields, key: str) -> str:
+    name = f.text(key)
+    if not _ROS_NAME.match(name):
+        raise DeviceError(f"{f.where(key)}: {name!r} is not a ROS link or joint name (letters, digits, _ and /, "
+                          "not starting with a digit)")
+    return name
+
+
+def _triple(f: _Fields, key: str, dimension: str, example: str) -> tuple[float, float, float]:
+    raw = f.get(key)
+    if raw is None:
+        return (0.0, 0.0, 0.0)
+    if not isinstance(raw, list) or len(raw) != 3:
+        raise DeviceError(f"{f.where(key)}: expected three {dimension}s like {example}, found {raw!r}")
+    return tuple(parse_quantity(x, dimension, f"{f.where(key)}[{i}]") for i, x in enumerate(raw))  # type: ignore[return-value]
+
+
+def _read_tcp(f: _Fields) -> Tcp | None:
+    if f.get("tcp") is None:
+        return None
+    if not isinstance(f.get("tcp"), Mapping):
+        raise DeviceError(f"{f.where('tcp')}: expected a table [tcp] with parent, xyz and rpy")
+    parent = _ros_name(f, "tcp.parent")
+    xyz = _triple(f, "tcp.xyz", "length", "['0 mm', '0 mm', '130 mm']")
+    rpy_deg = _triple(f, "tcp.rpy", "angle", "['0 deg', '0 deg', '-45 deg']")
+    return Tcp(parent=parent, xyz=xyz, rpy=tuple(math.radians(a) for a in rpy_deg))  # type: ignore[arg-type]
+
+
+def _read_joints(f: _Fields) -> Joints | None:
+    if f.get("joints") is None:
+        return None
+    if not isinstance(f.get("joints"), Mapping):
+        raise DeviceError(f"{f.where('joints')}: expected a table [joints] with model and names")
+    model = f.text("joints.model")
+    if model not in JOINT_MODELS:
+        raise DeviceError(f"{f.where('joints.model')}: expected one of {', '.join(JOINT_MODELS)}, found {model!r}")
+    names_raw = f.get("joints.names")
+    if not isinstance(names_raw, list) or not names_raw or not all(isinstance(n, str) for n in names_raw):
+        raise DeviceError(f"{f.where('joints.names')}: expected a list of joint names like ['finger_joint'], found {names_raw!r}")
+    for i, n in enumerate(names_raw):
+        if not _ROS_NAME.match(n):
+            raise DeviceError(f"{f.where('joints.names')}[{i}]: {n!r} is not a ROS joint name (letters, digits, _ and /)")
+    if len(set(names_raw)) != len(names_raw):
+        raise DeviceError(f"{f.where('joints.names')}: a joint is named twice in {names_raw!r}")
+    names = tuple(names_raw)
+    if model == "prismatic":
+        for key in ("joints.radius", "joints.phase"):
+            if f.get(key) is not None:
+                raise DeviceError(f"{f.where(key)}: only for model 'linkage' (this is 'prismatic': scale and offset)")
+        scale_raw = f.get("joints.scale")
+        if (not isinstance(scale_raw, list) or len(scale_raw) != len(names)
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in scale_raw)):
+            raise DeviceError(f"{f.where('joints.scale')}: expected {len(names)} number(s), one per joint (metres of joint "
+                              f"travel per metre of opening, like 0.5), found {scale_raw!r}")
+        scale = tuple(float(x) for x in scale_raw)
+        for i, k in enumerate(scale):
+            if not math.isfinite(k) or k == 0.0 or abs(k) > 10.0:
+                raise DeviceError(f"{f.where('joints.scale')}[{i}]: must be a non-zero number within ±10, found {scale_raw[i]!r}")
+        off_raw = f.get("joints.offset")
+        if off_raw is None:
+            offset = (0.0,) * len(names)
+        else:
+            if not isinstance(off_raw, list) or len(off_raw) != len(names):
+                raise DeviceError(f"{f.where('joints.offset')}: expected {len(names)} length(s), one per joint, like "
+                                  f"['0 mm'], found {off_raw!r}")
+            offset = tuple(parse_quantity(x, "length", f"{f.where('joints.offset')}[{i}]") for i, x in enumerate(off_raw))
+        dim, to_si = "length", 1e-3
+        extra: dict = {"scale": scale, "offset": offset}
+    else:
+        if len(names) != 1:
+            raise DeviceError(f"{f.where('joints.names')}: model 'linkage' drives both fingers from one joint (the others "
+                              f"mimic it in the robot description), found {len(names)} names")
+        if f.get("joints.scale") is not None:
+            raise DeviceError(f"{f.where('joints.scale')}: only for model 'prismatic' (this is 'linkage': offset, radius, phase)")
+        off = f.value(_Spec("joints.offset", "length", minimum=-math.inf))
+        radius = f.value(_Spec("joints.radius", "length", strict=True))
+        phase = math.radians(f.value(_Spec("joints.phase", "angle", minimum=-360.0, maximum=360.0)))
+        dim, to_si = "angle", math.pi / 180.0
+        extra = {"offset": (off,), "radius": radius, "phase": phase}
+    lims = []
+    for key, default in (("joints.lower", -math.inf), ("joints.upper", math.inf)):
+        v = f.get(key)
+        lims.append(default if v is None else parse_quantity(v, dim, f.where(key)) * to_si)
+    if lims[0] >= lims[1]:
+        raise DeviceError(f"{f.where('joints.lower')}: must be below joints.upper, found {f.get('joints.lower')!r} and "
+                          f"{f.get('joints.upper')!r}")
+    if model == "linkage":
+        if not (math.isfinite(lims[0]) and math.isfinite(lims[1])):
+            raise DeviceError(f"{f.where('joints.lower')}: model 'linkage' needs both joint limits (lower and upper, like "
+                              "'0 rad' and '0.8 rad')")
+        if lims[0] + extra["phase"] < -1e-9 or lims[1] + extra["phase"] > math.pi + 1e-9:
+            raise DeviceError(f"{f.where('joints.phase')}: joints.lower + phase and joints.upper + phase must lie within "
+                              f"0 to 180 deg (one opening per angle), found {math.degrees(lims[0] + extra['phase']):.4g} to "
+                              f"{math.degrees(lims[1] + extra['phase']):.4g} deg")
+    return Joints(names=names, model=model, lower=lims[0], upper=lims[1], **extra)
+
+
+def _frame_tables(f: _Fields, kind: str) -> dict:
+    """The optional [tcp] (grippers and vises) and [joints] (grippers) of a device file."""
+    out: dict = {}
+    tcp = _read_tcp(f)
+    if tcp is not None:
+        out["tcp"] = tcp
+    if kind == "gripper":
+        joints = _read_joints(f)
+        if joints is not None:
+            out["joints"] = joints
+    return out
+
+
+def _check_joints(g: "Gripper", source: str) -> None:
+    """A linkage must reach the whole opening range (else the map would be made up)."""
+    j = g.joints
+    if j is None or j.model != "linkage":
+        return
+    off, r = j.offset[0], j.radius
+    for key, w in (("opening.min", g.min_opening), ("opening.max", g.max_opening)):
+        c = (w / 2 - off) / r
+        if not -1.0 - 1e-9 <= c <= 1.0 + 1e-9:
+            raise DeviceError(f"{source}: field joints.radius: the linkage (offset {off:g} mm, radius {r:g} mm) cannot open "
+                              f"the pads to {key} = {w:g} mm (half of it must lie within offset ± radius)")
 
 
 def _read_toml(path: Path) -> dict:
@@ -339,14 +586,18 @@ def _read_toml(path: Path) -> dict:
 def _build(cls, specs: dict[str, _Spec], data: Mapping[str, Any], source: str, path: str):
     f = _Fields(data, source)
     allowed = {s.key for s in specs.values()} | {"kind", "name", "description", "source"}
+    allowed |= _FRAME_KEYS[cls.kind]
     f.check_unknown(allowed)
     values = {attr: f.value(spec) for attr, spec in specs.items()}
+    values |= _frame_tables(f, cls.kind)
     name = f.text("name")
     if not re.match(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$", name):
         raise DeviceError(f"{source}: field name: {name!r} is not a device name (letters, digits, - _ . +)")
     obj = cls(name=name, description=f.text("description", required=False), source=f.text("source", required=False),
               path=path, **values)
     _check_relations(obj, source)
+    if getattr(obj, "joints", None) is not None:
+        _check_joints(obj, source)
     return obj
 
 
