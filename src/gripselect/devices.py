@@ -41,7 +41,7 @@ __all__ = [
     "MATERIALS",
     "Tcp",
     "Joints",
-    "parent2gripper",
+    "gripper2parent",
 ]
 
 # -- quantities ------------------------------------------------------------------------------
@@ -372,7 +372,7 @@ class Tcp:
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
-    def parent2device(self) -> np.ndarray:
+    def device2parent(self) -> np.ndarray:
         """(4, 4) the device frame in the parent link (translation in mm)."""
         m = np.eye(4)
         m[:3, :3] = _rpy_matrix(*self.rpy)
@@ -435,13 +435,13 @@ class Joints:
         return self.radius * (math.sin(self._angle(opening_mm) + self.phase) - math.sin(q0 + self.phase))
 
 
-def parent2gripper(gripper: "Gripper", opening_mm: float) -> np.ndarray | None:
+def gripper2parent(gripper: "Gripper", opening_mm: float) -> np.ndarray | None:
     """(4, 4) gripselect's gripper frame in the gripper's parent link (``[tcp]``, mm) with
     the pads ``opening_mm`` apart (a linkage moves them along the approach); None when
     the device file has no ``[tcp]``."""
     if gripper.tcp is None:
         return None
-    m = gripper.tcp.parent2device.copy()
+    m = gripper.tcp.device2parent.copy()
     if gripper.joints is not None:
         m[:3, 3] += m[:3, 2] * gripper.joints.rise(opening_mm)
     return m
