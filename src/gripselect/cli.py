@@ -119,6 +119,7 @@ def plan(
     as_json: bool = typer.Option(False, "--json", help="Print the plan as JSON (schema gripselect.plan/1)."),
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="Also write the JSON plan to this file."),
     moveit: Optional[Path] = typer.Option(None, "--moveit", help="Write the selected grasps as moveit_msgs/Grasp-shaped JSON (metres)."),
+    frame_id: str = typer.Option("world", "--frame-id", help="With --moveit: the planning frame the grasp poses are given in (default world: the table top is z = 0)."),
     approach_step: float = APPROACH_STEP_OPT,
     table_clearance: float = TABLE_CLEARANCE_OPT,
     geometry: bool = typer.Option(True, "--geometry/--no-geometry", help="Concrete poses with finger, table, vise and interference checks (--no-geometry: the thesis' filters only)."),
@@ -171,7 +172,7 @@ def plan(
     if moveit is not None:
         from .report.moveit import moveit_grasps
 
-        _write(moveit, json.dumps(moveit_grasps(result), indent=2) + "\n")
+        _write(moveit, json.dumps(moveit_grasps(result, frame_id=frame_id), indent=2) + "\n")
     if as_json:
         sys.stdout.write(text)
     else:
@@ -370,6 +371,11 @@ def demo(
     for path, writer in ((output / "cube-report.html", write_html), (output / "cube.png", write_png)):
         writer(result, path)
         _out.print(f"wrote {path}", markup=False, highlight=False)
+
+
+from .cli_ros2 import register as _register_ros2  # noqa: E402  (gripselect ros2 …; rclpy loads only when it runs)
+
+_register_ros2(app)
 
 
 def main() -> None:
