@@ -113,3 +113,20 @@ def test_node_plans_publishes_and_survives_bad_requests(tmp_path):
     assert again["success"], again["message"]
     assert again["grasps"]["frame_id"] == "world"
     np.testing.assert_allclose(again["grasps"]["poses"][0], want, atol=1e-9)
+
+
+def test_node_refuses_a_parameter_of_the_wrong_type(tmp_path):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(SRC)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    proc = subprocess.Popen(["unshare", "-n", sys.executable, "-m", "gripselect.cli", "ros2", "node", "--name", "gs_bad",
+                             "--", "--ros-args", "-p", "part:=5"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+    assert proc.returncode == 2, (out, err)
+    assert "error: node parameters:" in err and "part" in err

@@ -153,7 +153,8 @@ def create_node(settings: NodeSettings = NodeSettings(), *, name: str = "gripsel
             sel = result.selection
             if sel.status != "ok":
                 return False, f"no feasible selection ({sel.status}): " + "; ".join(sel.reasons)
-            summary = {"part": result.part.name, "grip": sel.grip, "clamp": sel.clamp, "grasps": len(doc["grasps"]),
+            summary = {"part": result.part.name, "grip": sel.grip, "clamp": sel.clamp, "scoring": result.scoring,
+                       "grasps": len(doc["grasps"]),
                        "frame_id": doc["frames"]["planning"], "grasp_pose": doc["frames"]["grasp_pose"]}
             return True, json.dumps(summary)
 
@@ -168,10 +169,17 @@ def run_node(settings: NodeSettings = NodeSettings(), *, name: str = "gripselect
     """Start rclpy, create the node and spin until Ctrl-C (or SIGTERM)."""
     m = _imports()
     rclpy = m["rclpy"]
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    from . import Ros2Error
+
     rclpy.init(args=args)
     node = None
     try:
-        node = create_node(settings, name=name)
+        try:
+            node = create_node(settings, name=name)
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise Ros2Error(f"node parameters: {exc}") from None
         node.get_logger().info(f"ready: call the service {node.get_fully_qualified_name()}/plan (std_srvs/Trigger)")
         rclpy.spin(node)
     except (KeyboardInterrupt, m["ExternalShutdownException"]):
