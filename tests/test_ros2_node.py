@@ -23,6 +23,8 @@ pytest.importorskip("std_srvs.srv", reason="the ROS 2 extra is not installed: pi
 pytest.importorskip("visualization_msgs.msg", reason="the ROS 2 extra is not installed: pip install -e '.[ros2]'")
 
 from flatgen import box  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+from gripselect.devices import gripper2parent  # noqa: E402
 from gripselect.planner import plan  # noqa: E402
 from gripselect.report.html import PALETTE  # noqa: E402
 from gripselect.report.moveit import moveit_grasps  # noqa: E402
@@ -78,14 +80,22 @@ def test_node_plans_publishes_and_survives_bad_requests(tmp_path):
     assert first["set"] == [True] * len(good)
     assert first["success"], first["message"]
     assert "missing" not in first, first
-    expected = moveit_grasps(plan(str(part), gripper="robotiq-2f85", vise="orange-vise-ov6-200ds3", rest_on="-z"),
-                             frame_id="cell_world")
+    local = plan(str(part), gripper="robotiq-2f85", vise="orange-vise-ov6-200ds3", rest_on="-z")
+    expected = moveit_grasps(local, frame_id="cell_world")
     assert json.loads(first["message"])["grip"] == expected["candidate"]
     assert first["grasps"]["frame_id"] == "cell_world"
     assert len(first["grasps"]["poses"]) == len(expected["grasps"]) >= 1
     sel = expected["grasps"][0]["grasp_pose"]["pose"]
     want = [sel["position"][k] for k in "xyz"] + [sel["orientation"][k] for k in "xyzw"]
     np.testing.assert_allclose(first["grasps"]["poses"][0], want, atol=1e-9)
+    # ... which is the selected grasp's gripper frame, seen from the parent link through the TCP
+    sel_pose = local.grips[local.selection.grip - 1].poses[local.selection.grip_pose or 0]
+    x, y, z, qx, qy, qz, qw = first["grasps"]["poses"][0]
+    parent2world = np.eye(4)
+    parent2world[:3, :3] = Rotation.from_quat([qx, qy, qz, qw]).as_matrix()
+    parent2world[:3, 3] = np.array([x, y, z]) * 1000.0
+    np.testing.assert_allclose(parent2world @ gripper2parent(local.setup.gripper, sel_pose.opening),
+                               sel_pose.gripper2world, atol=1e-5)
     # the plan JSON on ~/plan is the CLI's
     assert first["plan"]["schema"] == "gripselect.plan/1"
     assert first["plan"]["selection"]["grip"]["candidate"] == expected["candidate"]
