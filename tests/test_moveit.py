@@ -156,6 +156,8 @@ GRIPPER_TOML = (DATA / "test-gripper.toml").read_text()
     ('[joints]\nmodel = "prismatic"\nnames = ["a", "a"]\nscale = [0.5, 0.5]\n', r"field joints.names: a joint is named twice"),
     ('[joints]\nmodel = "prismatic"\nnames = ["a"]\nscale = [0]\n', r"field joints.scale\[0\]: must be a non-zero"),
     ('[joints]\nmodel = "prismatic"\nnames = ["a"]\nscale = [1]\nlower = "5 mm"\nupper = "1 mm"\n', r"field joints.lower: must be below"),
+    ('[joints]\nmodel = "prismatic"\nnames = ["a"]\nscale = [1]\nupper = "40 mm"\n',
+     r"field joints.scale: joint a would be at 85 mm at opening.max = 85 mm, outside its limits \(-inf to 40 mm\)"),
     ('[joints]\nmodel = "linkage"\nnames = ["a", "b"]\noffset = "5 mm"\nradius = "50 mm"\nphase = "45 deg"\nlower = "0 rad"\nupper = "0.8 rad"\n',
      r"field joints.names: model 'linkage' drives both fingers from one joint"),
     ('[joints]\nmodel = "linkage"\nnames = ["a"]\noffset = "5 mm"\nradius = "20 mm"\nphase = "45 deg"\nlower = "0 rad"\nupper = "0.8 rad"\n',

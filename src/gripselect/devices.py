@@ -558,9 +558,18 @@ def _frame_tables(f: _Fields, kind: str) -> dict:
 
 
 def _check_joints(g: "Gripper", source: str) -> None:
-    """A linkage must reach the whole opening range (else the map would be made up)."""
+    """A linkage must reach the whole opening range (else the map would be made up), and
+    prismatic joints must stay within their limits over it (else the scale is wrong)."""
     j = g.joints
-    if j is None or j.model != "linkage":
+    if j is None:
+        return
+    if j.model == "prismatic":
+        for key, w in (("opening.min", g.min_opening), ("opening.max", g.max_opening)):
+            for name, k, o in zip(j.names, j.scale, j.offset):
+                x = k * w / 1000.0 + o / 1000.0
+                if x < j.lower - 1e-9 or x > j.upper + 1e-9:
+                    raise DeviceError(f"{source}: field joints.scale: joint {name} would be at {x * 1000:g} mm at {key} = "
+                                      f"{w:g} mm, outside its limits ({j.lower * 1000:g} to {j.upper * 1000:g} mm)")
         return
     off, r = j.offset[0], j.radius
     for key, w in (("opening.min", g.min_opening), ("opening.max", g.max_opening)):
