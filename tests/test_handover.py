@@ -4,6 +4,7 @@ resting poses people use, counts that add up."""
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import pytest
 
 from flatgen import box, prism, round_bar
 from gripselect.devices import load_gripper, load_vise
-from gripselect.handover import conflict, patch_distance
+from gripselect.handover import SAMPLE_MM, conflict, patch_distance
 from gripselect.planner import plan
 from gripselect.readers.flatfile import parse_flat
 
@@ -81,7 +82,11 @@ def test_fingers_hitting_the_jaws_are_refused_and_a_higher_pad_is_accepted():
     d = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z")
     assert d.selection.status == "ok"
     gc, gp, cc, cp = chosen(d)
-    assert patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches) >= 5.0 - 1e-9
+    assert conflict(gc, gp, cc, cp, GRIPPER, VISE, 5.0) is None
+    # the pad's lower edge is 5 mm above the jaws' patch, on the next face: measured on
+    # the boundary samples, less their documented error
+    d = patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches)
+    assert 5.0 - SAMPLE_MM / 2 - 1e-9 <= d <= 5.0 + 1e-9
 
 
 def test_ten_mm_block_is_gripped_by_the_2f85():
@@ -152,7 +157,8 @@ def test_pads_clear_of_the_jaws_patches_by_the_handover_clearance():
     assert q.selection.status == "ok", q.selection.reasons
     gc, gp, cc, cp = chosen(q)
     d = patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches)
-    assert 2.0 - 1e-9 <= d < 5.0
+    assert 2.0 - SAMPLE_MM / 2 - 1e-9 <= d < 5.0
+    assert conflict(gc, gp, cc, cp, GRIPPER, VISE, 2.0) is None
 
 
 def test_handover_options_are_validated():
@@ -226,3 +232,26 @@ def test_flange_rests_flat_and_hand_over_failure_is_honest(tmp_path):
     assert doc["status"] == "no_handover" and doc["grasps"]
     assert "warning:" in r.stderr and "pick grasps" in r.stderr
     assert "to fix:" in r.stdout
+
+
+def test_patch_distance_is_exact_in_one_plane_and_safe_across_planes():
+    from shapely.geometry import box as rect
+
+    eye = np.eye(4)
+    # one plane (both at contact y = +5): two 10 x 10 squares 7 mm apart along x
+    a = (rect(0, 0, 10, 10), None)
+    b = (rect(17, 0, 27, 10), None)
+    assert patch_distance(eye, 10.0, a, eye, 10.0, b) == pytest.approx(7.0, abs=1e-9)
+    # perpendicular planes.  Grip patch A: x 0..10, z 0..10 in the plane y = 5.  Clamp
+    # frame: its x along x, its y along -z, its z along y, at z = 2, so its patch (contact
+    # y = +5) lies in the plane z = -3; its polygon (x 0..10, contact z 10..20) spans
+    # y 10..20.  Nearest points (x, 5, 0) and (x, 10, -3): sqrt(34) apart
+    turn = np.eye(4)
+    turn[:3, :3] = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=float)
+    turn[:3, 3] = [0.0, 0.0, 2.0]
+    d = patch_distance(eye, 10.0, (rect(0, 0, 10, 10), None), turn, 10.0, (rect(0, 10, 10, 20), None))
+    assert math.sqrt(34) - SAMPLE_MM / 2 - 1e-9 <= d <= math.sqrt(34) + 1e-9
+    # B moved to the plane z = 5, spanning y 0..10, x 2..8: it cuts through A (z -5..15)
+    # along y = 5, so they are 0 apart, though no boundary point of one touches the other
+    turn[:3, 3] = [0.0, 0.0, 10.0]
+    assert patch_distance(eye, 10.0, (rect(0, -5, 10, 15), None), turn, 10.0, (rect(2, 0, 8, 10), None)) == 0.0

@@ -57,7 +57,10 @@ def bracket_plan(tmp_path_factory):
     profile = [(0, 0), (120, 0), (120, 30), (40, 30), (40, 90), (0, 90)]
     path = tmp_path_factory.mktemp("bracket") / "bracket.flat"
     path.write_text(prism(profile, 60, holes=[(80, 15, 8)], name="bracket"))
-    return plan(path, gripper="schunk-egl90", vise="orange-vise-ov45-160ss3", rest_on="f1", units="mm", expose=["f3"])
+    # (the thesis' hand-over rule: by geometry the grip may also hold the end faces above
+    # the jaws, and does, since it scores higher; these tests want two distinct pairs)
+    return plan(path, gripper="schunk-egl90", vise="orange-vise-ov45-160ss3", rest_on="f1", units="mm", expose=["f3"],
+                handover="faces")
 
 
 @pytest.fixture(scope="module")

@@ -93,14 +93,37 @@ def _param(face: Face):
     return u, v, rings
 
 
-def _lines_on_face(face: Face, direction: np.ndarray, tol: Tolerances) -> list[tuple[float, float]] | None:
+def _lines_on_face(face: Face, direction: np.ndarray, tol: Tolerances, unrolled=None) -> list[tuple[float, float]] | None:
     """Height intervals (along the axis) where the face covers the line at angle
-    ``direction`` (a unit vector ⟂ axis); None if the face does not reach that angle."""
-    from shapely.geometry import LineString, MultiPolygon, Polygon
+    ``direction`` (a unit vector ⟂ axis); None if the face does not reach that angle.
+    ``unrolled``: the face's :func:`_unrolled` region, when the caller asks for many
+    directions of one face (built once)."""
+    from shapely.geometry import LineString
 
-    axis, origin, r = np.asarray(face.axis), np.asarray(face.origin), float(face.radius)
-    u, v, rings = _param(face)
+    u, v, region, z_lo, z_hi = unrolled if unrolled is not None else _unrolled(face)
     target = math.atan2(float(direction @ v), float(direction @ u))
+    out = []
+    for turn in (-2, -1, 0, 1, 2):
+        t = target + 2 * math.pi * turn
+        line = LineString([(t, z_lo - 1.0), (t, z_hi + 1.0)])
+        inter = region.intersection(line)
+        for g in getattr(inter, "geoms", [inter]):
+            if g.is_empty or g.geom_type != "LineString":
+                continue
+            ys = [p[1] for p in g.coords]
+            if max(ys) - min(ys) > tol.linear_mm:
+                out.append((min(ys), max(ys)))
+    if not out:
+        return None
+    return sorted(set(out))
+
+
+def _unrolled(face: Face):
+    """The face unrolled about its axis, for :func:`_lines_on_face`: (u, v, the region
+    in (θ, z) as a shapely polygon, lowest z, highest z)."""
+    from shapely.geometry import Polygon
+
+    u, v, rings = _param(face)
     # build the unrolled region: two wrapping loops make a band, else a patch
     wraps = []
     for theta, z in rings:
@@ -118,25 +141,12 @@ def _lines_on_face(face: Face, direction: np.ndarray, tol: Tolerances) -> list[t
                 for shift in (-2 * math.pi, 0.0, 2 * math.pi):
                     region = region.difference(Polygon(np.column_stack([t + shift, z])))
     else:
+        # the patch may sit anywhere in angle: _lines_on_face tests the target at every turn
         theta, z = rings[0]
         region = Polygon(np.column_stack([theta, z])).buffer(0)
         for t, zz in rings[1:]:
             region = region.difference(Polygon(np.column_stack([t, zz])).buffer(0))
-        # the patch may sit anywhere in angle: test the target at every turn
-    out = []
-    for turn in (-2, -1, 0, 1, 2):
-        t = target + 2 * math.pi * turn
-        line = LineString([(t, float(zs.min()) - 1.0), (t, float(zs.max()) + 1.0)])
-        inter = region.intersection(line)
-        for g in getattr(inter, "geoms", [inter]):
-            if g.is_empty or g.geom_type != "LineString":
-                continue
-            ys = [p[1] for p in g.coords]
-            if max(ys) - min(ys) > tol.linear_mm:
-                out.append((min(ys), max(ys)))
-    if not out:
-        return None
-    return sorted(set(out))
+    return u, v, region, float(zs.min()), float(zs.max())
 
 
 def _intersect(a: list[tuple[float, float]], b: list[tuple[float, float]], tol: float) -> list[tuple[float, float]]:
@@ -178,11 +188,12 @@ def _across(part: Part, f: Face, tol: Tolerances) -> list[dict]:
     other = np.cross(axis, ref)
     out = []
     ray = None
+    unrolled = _unrolled(f)
     for k in range(CYLINDER_DIRECTIONS):
         t = math.pi * k / CYLINDER_DIRECTIONS
         d = math.cos(t) * ref + math.sin(t) * other
-        near = _lines_on_face(f, d, tol)
-        far = _lines_on_face(f, -d, tol)
+        near = _lines_on_face(f, d, tol, unrolled)
+        far = _lines_on_face(f, -d, tol, unrolled)
         if near is None or far is None:
             continue
         both = _intersect(near, far, tol.linear_mm)
@@ -227,6 +238,8 @@ def _against_planes(part: Part, cyl: Face, tol: Tolerances) -> list[dict]:
     sin_tol = math.sin(math.radians(tol.angular_deg))
     out = []
     ray = None
+    unrolled = None
+    seen: dict[tuple, list | None] = {}  # the cylinder's lines per plane normal (machined parts repeat a few)
     for p in part.planar_faces:
         n = np.asarray(p.normal)
         if abs(float(n @ axis)) > sin_tol:
@@ -236,7 +249,11 @@ def _against_planes(part: Part, cyl: Face, tol: Tolerances) -> list[dict]:
         width = float(p.offset - far @ n)
         if width <= tol.linear_mm:
             continue
-        lines = _lines_on_face(cyl, -n, tol)
+        key = tuple(np.round(n, 12))
+        if key not in seen:
+            unrolled = unrolled or _unrolled(cyl)
+            seen[key] = _lines_on_face(cyl, -n, tol, unrolled)
+        lines = seen[key]
         if lines is None:
             continue
         first_is_plane = p.index < cyl.index
@@ -249,8 +266,15 @@ def _against_planes(part: Part, cyl: Face, tol: Tolerances) -> list[dict]:
         center = center_line + n * (mid_s - float(center_line @ n))
         c2p = frame(center, x=axis, y=axis_c)
         strip = _strip(lines, (lo + hi) / 2)
-        # the plane's own region in the same coordinates
+        # the plane's own region in the same coordinates; first its outer loop's bounding
+        # box against the strip's, which drops most planes of a machined part at once
         u_c, v_c = np.asarray(c2p)[:3, 0], np.asarray(c2p)[:3, 2]
+        outer = np.asarray(p.loops[0], dtype=float) - center
+        pu, pv = outer @ u_c, outer @ v_c
+        half = (hi - lo) / 2
+        if (pu.max() < -half - tol.linear_mm or pu.min() > half + tol.linear_mm
+                or pv.max() < -LINE_WIDTH or pv.min() > LINE_WIDTH):
+            continue
         plane_region = p.polygon(np.asarray(c2p)[:3, 3], u_c, v_c)
         overlap = plane_region.intersection(strip, grid_size=tol.linear_mm * 1e-3)
         if overlap.is_empty or overlap.area <= tol.area_mm2 * 1e-3:

@@ -62,76 +62,147 @@ def faces_conflict(grip_faces, clamp_faces, clamp_id: int) -> Conflict | None:
     return None
 
 
-def _patch_3d(poly, contact2part: np.ndarray, y: float) -> list[tuple[np.ndarray, object]]:
-    """A patch polygon in contact (x, z) at contact y → [(points (k, 3) in the part, polygon)]."""
+def _polygons(patch) -> list:
+    """The non-empty polygons of a patch geometry."""
+    if patch is None:
+        return []
+    return [g for g in getattr(patch, "geoms", [patch]) if not g.is_empty and g.geom_type == "Polygon" and g.area > 0]
+
+
+def _boundary(polys, contact2part: np.ndarray, y: float) -> np.ndarray:
+    """Points SAMPLE_MM apart (at most) along the polygons' rings, in the part (k, 3)."""
     import shapely
 
-    out = []
-    for g in getattr(poly, "geoms", [poly]):
-        if g.is_empty or g.geom_type != "Polygon" or g.area <= 0:
-            continue
-        out.append(g)
-    if not out:
-        return []
-    res = []
-    for g in out:
+    pts = []
+    for g in polys:
         ring = shapely.segmentize(g, SAMPLE_MM)
-        pts = [np.asarray(ring.exterior.coords)] + [np.asarray(r.coords) for r in ring.interiors]
-        minx, miny, maxx, maxy = g.bounds
-        nx = max(2, min(200, int(math.ceil((maxx - minx) / SAMPLE_MM)) + 1))
-        ny = max(2, min(200, int(math.ceil((maxy - miny) / SAMPLE_MM)) + 1))
-        gx, gy = np.meshgrid(np.linspace(minx, maxx, nx), np.linspace(miny, maxy, ny))
-        inner = np.column_stack([gx.ravel(), gy.ravel()])
-        inner = inner[shapely.contains_xy(g, inner[:, 0], inner[:, 1])]
-        xy = np.vstack(pts + [inner])
-        local = np.column_stack([xy[:, 0], np.full(len(xy), y), xy[:, 1]])
-        res.append((transform_points(contact2part, local), g))
-    return res
+        pts.extend([np.asarray(ring.exterior.coords)] + [np.asarray(r.coords) for r in ring.interiors])
+    if not pts:
+        return np.zeros((0, 3))
+    xy = np.vstack(pts)
+    return transform_points(contact2part, np.column_stack([xy[:, 0], np.full(len(xy), y), xy[:, 1]]))
 
 
-def _sides(patches, contact2part, width):
-    """[(side sign, polygon list with 3-D samples)] for a candidate's two patches."""
-    return [(sign, _patch_3d(p, contact2part, sign * width / 2)) for p, sign in zip(patches, (1.0, -1.0))
-            if p is not None]
+def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys) -> float:
+    """The least exact distance (mm) from part-frame points to polygons lying in a
+    contact frame's plane at contact y: the height over the plane and the in-plane
+    distance to the polygon, together."""
+    import shapely
+
+    if len(points) == 0 or not polys:
+        return math.inf
+    q = transform_points(invert(np.asarray(contact2part, dtype=float)), points)
+    h = q[:, 1] - y
+    flat = shapely.points(q[:, 0], q[:, 2])
+    return min(float(np.sqrt(h * h + shapely.distance(flat, g) ** 2).min()) for g in polys)
+
+
+def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
+    """Whether grip polygons (grip contact (x, z) at y = gy) and clamp polygons (clamp
+    contact (x, z) at y = cy), in two planes that are not parallel, cut through each
+    other: both meet the planes' common line at a common point."""
+    import shapely
+
+    # the clamp-frame height over the clamp plane, for grip-plane points (x, z): affine
+    a, b = float(g2c[1, 0]), float(g2c[1, 2])
+    c = float(g2c[1, 1] * gy + g2c[1, 3]) - cy
+    if math.hypot(a, b) < 1e-12:
+        return False
+    x0, z0, x1, z1 = shapely.union_all(gpolys).bounds
+    r = math.hypot(x1 - x0, z1 - z0) + 1.0
+    mx, mz = (x0 + x1) / 2, (z0 + z1) / 2
+    # the line a x + b z + c = 0, through the point nearest the box centre
+    t = -(a * mx + b * mz + c) / (a * a + b * b)
+    px, pz = mx + a * t, mz + b * t
+    dx, dz = -b / math.hypot(a, b), a / math.hypot(a, b)
+    line = shapely.LineString([(px - r * dx, pz - r * dz), (px + r * dx, pz + r * dz)])
+    for gp in gpolys:
+        seg = gp.intersection(line)
+        if seg.is_empty:
+            continue
+        for g in getattr(seg, "geoms", [seg]):
+            xy = np.asarray(g.coords)
+            if len(xy) == 0:
+                continue
+            q = transform_points(g2c, np.column_stack([xy[:, 0], np.full(len(xy), gy), xy[:, 1]]))[:, [0, 2]]
+            moved = shapely.LineString(q) if len(q) > 1 else shapely.Point(q[0])
+            if any(moved.intersects(cp) for cp in cpolys):
+                return True
+    return False
+
+
+def _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp_width) -> float:
+    """A lower bound (mm) of the distance between the two sets of patches: the gap
+    between their axis-aligned bounding boxes in the part frame."""
+    def box(patches, c2p, width):
+        pts = []
+        for patch, sign in zip(patches, (1.0, -1.0)):
+            if patch is None or patch.is_empty:
+                continue
+            x0, z0, x1, z1 = patch.bounds
+            y = sign * width / 2
+            pts.append(np.array([[x, y, z] for x in (x0, x1) for z in (z0, z1)]))
+        if not pts:
+            return None
+        q = transform_points(np.asarray(c2p, dtype=float), np.vstack(pts))
+        return q.min(axis=0), q.max(axis=0)
+
+    a, b = box(grip_patches, grip_c2p, grip_width), box(clamp_patches, clamp_c2p, clamp_width)
+    if a is None or b is None:
+        return math.inf
+    gap = np.maximum(0.0, np.maximum(a[0] - b[1], b[0] - a[1]))
+    return float(np.linalg.norm(gap))
 
 
 def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_c2p: np.ndarray, clamp_width: float,
-                   clamp_patches) -> float:
+                   clamp_patches, at_least: float | None = None) -> float:
     """The least distance (mm) on the part between a grasp's pad patches and a clamp's
     jaw patches (each as shapely polygons in its candidate's contact (x, z), at contact
-    y = ±width/2).  Patches in one plane are compared exactly in that plane; others on
-    a SAMPLE_MM sampling, less the sampling's worst error, so the result never
-    overstates the distance."""
-    from scipy.spatial import cKDTree
+    y = ±width/2).  Patches in one plane are compared exactly in that plane.  Otherwise
+    the grasp's patches are sampled SAMPLE_MM apart (boundary and inside) and each
+    sample's exact distance to the jaw's patch is taken (its height over the jaw's plane
+    and its in-plane distance to the polygon); the least, less SAMPLE_MM (more than the
+    sampling can miss), so the result never overstates the distance.
+
+    ``at_least`` (mm): the caller only needs to know whether the distance is below it;
+    when the patches' bounding boxes are already that far apart, that lower bound is
+    returned without sampling."""
+    import shapely
+
+    if at_least is not None:
+        bound = _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp_width)
+        if bound >= at_least:
+            return bound
 
     g2c = compose(invert(clamp_c2p), grip_c2p)  # grip contact → clamp contact
     best = math.inf
-    g_sides = _sides(grip_patches, grip_c2p, grip_width)
-    c_sides = _sides(clamp_patches, clamp_c2p, clamp_width)
-    for gs, gpolys in g_sides:
-        for cs, cpolys in c_sides:
+    grips = [(sign * grip_width / 2, _polygons(p)) for p, sign in zip(grip_patches, (1.0, -1.0))]
+    clamps = [(sign * clamp_width / 2, _polygons(p)) for p, sign in zip(clamp_patches, (1.0, -1.0))]
+    for gy, gpolys in grips:
+        for cy, cpolys in clamps:
             if not gpolys or not cpolys:
                 continue
             # the grip patch plane in the clamp frame: its normal is the grip's y axis
             n = g2c[:3, 1]
-            y_plane = float(g2c[1, 3] + gs * grip_width / 2 * g2c[1, 1])
-            if abs(abs(n[1]) - 1) < 1e-9 and abs(y_plane - cs * clamp_width / 2) < 1e-6:
-                import shapely
+            y_plane = float(g2c[1, 3] + gy * g2c[1, 1])
+            if abs(abs(n[1]) - 1) < 1e-9 and abs(y_plane - cy) < 1e-6:
+                for gp in gpolys:  # one plane: exact, in it
+                    def moved(coords):
+                        c = np.asarray(coords)
+                        return transform_points(g2c, np.column_stack([c[:, 0], np.full(len(c), gy), c[:, 1]]))[:, [0, 2]]
 
-                for _, gp in gpolys:
-                    pts = np.asarray(gp.exterior.coords)
-                    local = np.column_stack([pts[:, 0], np.full(len(pts), gs * grip_width / 2), pts[:, 1]])
-                    q = transform_points(g2c, local)
-                    moved = shapely.Polygon(q[:, [0, 2]], [transform_points(g2c, np.column_stack(
-                        [np.asarray(r.coords)[:, 0], np.full(len(r.coords), gs * grip_width / 2),
-                         np.asarray(r.coords)[:, 1]]))[:, [0, 2]] for r in gp.interiors])
-                    for _, cp in cpolys:
-                        best = min(best, float(moved.distance(cp)))
+                    poly = shapely.Polygon(moved(gp.exterior.coords), [moved(r.coords) for r in gp.interiors])
+                    for cp in cpolys:
+                        best = min(best, float(poly.distance(cp)))
                 continue
-            a = np.vstack([pts for pts, _ in gpolys])
-            b = np.vstack([pts for pts, _ in cpolys])
-            d, _ = cKDTree(b).query(a, k=1)
-            best = min(best, max(0.0, float(d.min()) - SAMPLE_MM))
+            # two planes: the least distance between two plane regions that do not meet is
+            # reached at a boundary point of one of them, so each one's boundary samples
+            # against the other's exact polygons (less the boundary sampling's error)
+            if _cross(gpolys, gy, cpolys, cy, g2c):
+                return 0.0
+            d = min(_to_polygons(_boundary(gpolys, grip_c2p, gy), clamp_c2p, cy, cpolys),
+                    _to_polygons(_boundary(cpolys, clamp_c2p, cy), grip_c2p, gy, gpolys))
+            best = min(best, max(0.0, d - SAMPLE_MM / 2))
     return best
 
 
@@ -142,7 +213,7 @@ def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: floa
     grasp : a :class:`gripselect.poses.GraspPose`; clamp : a :class:`gripselect.poses.ClampPose`.
     """
     d = patch_distance(np.asarray(grip_cand.contact2part), grip_cand.width, grasp.patches,
-                       np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches)
+                       np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, at_least=clearance)
     if d < clearance:
         return Conflict("patches", f"the pads come within {d:.1f} mm of the jaws' contact patches on the part "
                                    f"(the hand-over needs {clearance:g} mm)")

@@ -181,22 +181,42 @@ def mass_from_mesh(vertices: np.ndarray, triangles: np.ndarray) -> MassPropertie
     """Volume, centroid and inertia of a closed, outward-oriented triangle mesh.
 
     vertices : (n, 3) float mm.  triangles : (m, 3) int.
-    Uses the divergence theorem over the boundary (trimesh's mass properties), so it is
-    exact for a polyhedron and independent of how the faces are split into triangles.
+    The divergence theorem over the boundary: each triangle with the origin spans a
+    signed tetrahedron, and the volume integrals of 1, x, x² and xy are sums of
+    polynomials of its corners (D. Eberly, "Polyhedral Mass Properties (Revisited)",
+    2002; the same integrals as trimesh's ``mass_properties``, in numpy here so the
+    flat-file and mesh paths need not import trimesh).  Exact for a polyhedron, and
+    independent of how the faces are split into triangles.  The inertia is about the
+    centroid, for unit density (mm⁵).
     """
-    import trimesh
-
-    mesh = trimesh.Trimesh(vertices=vertices, faces=triangles, process=False)
-    props = mesh.mass_properties
-    volume = float(props["volume"])
+    tri = np.asarray(vertices, dtype=float)[np.asarray(triangles, dtype=np.intp)]  # (m, 3 corners, 3 axes)
+    if tri.size == 0:
+        raise ValueError("the boundary has no triangles")
+    w0, w1, w2 = tri[:, 0], tri[:, 1], tri[:, 2]  # (m, 3): x, y, z of each corner
+    d = np.cross(w1 - w0, w2 - w0)
+    t0 = w0 + w1
+    f1 = t0 + w2
+    t1 = w0 * w0
+    t2 = t1 + w1 * t0
+    f2 = t2 + w2 * f1
+    f3 = w0 * t1 + w1 * t2 + w2 * f2
+    g0, g1, g2 = f2 + w0 * (f1 + w0), f2 + w1 * (f1 + w1), f2 + w2 * (f1 + w2)
+    volume = float((d[:, 0] * f1[:, 0]).sum() / 6.0)
     if not math.isfinite(volume) or volume <= 0:
         raise ValueError(f"the boundary encloses no positive volume (volume {volume:g} mm³)")
-    return MassProperties(
-        volume=volume,
-        centroid=np.asarray(props["center_mass"], dtype=float),
-        inertia=np.asarray(props["inertia"], dtype=float),
-        exact=False,
-    )
+    first = (d * f2).sum(axis=0) / 24.0  # ∫x, ∫y, ∫z
+    second = (d * f3).sum(axis=0) / 60.0  # ∫x², ∫y², ∫z²
+    # ∫xy, ∫yz, ∫zx
+    nxt = [1, 2, 0]
+    cross = np.array([(d[:, k] * (w0[:, nxt[k]] * g0[:, k] + w1[:, nxt[k]] * g1[:, k] + w2[:, nxt[k]] * g2[:, k])).sum()
+                      for k in range(3)]) / 120.0
+    c = first / volume
+    xx, yy, zz = second - volume * c * c
+    xy = cross[0] - volume * c[0] * c[1]
+    yz = cross[1] - volume * c[1] * c[2]
+    zx = cross[2] - volume * c[2] * c[0]
+    inertia = np.array([[yy + zz, -xy, -zx], [-xy, xx + zz, -yz], [-zx, -yz, xx + yy]])
+    return MassProperties(volume=volume, centroid=c, inertia=inertia, exact=False)
 
 
 @dataclass(frozen=True, eq=False)

@@ -35,7 +35,7 @@ import numpy as np
 
 from .collision import Box, Scene, approach_boxes, closing_boxes, gripper_boxes, lowest_z, vise_boxes
 from .devices import Gripper, Vise
-from .extract import Candidate
+from .extract import Candidate, _polygonal
 from .geometry import compose, frame, invert, pose_dict, readonly, transform_points
 from .part import Part
 from .tolerances import DEFAULT_TOLERANCES, Tolerances, significant
@@ -344,8 +344,9 @@ def grasp_poses(
             trials.append(PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),)))
             continue
         pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height)
-        patch_a = pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3)
-        patch_b = pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3)
+        # (polygons only: a snap-rounded overlay can leave stray lines and points)
+        patch_a = _polygonal(pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3))
+        patch_b = _polygonal(pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3))
         frac = (_fraction(patch_a, pad_area, lines[0], x2, z2, gripper), _fraction(patch_b, pad_area, lines[1], x2, z2, gripper))
         failures: list[tuple[str, str]] = []
         # the squeeze passes where the two patches face each other: on two flat faces the

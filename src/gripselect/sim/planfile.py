@@ -74,7 +74,11 @@ def plan_gripper(doc: dict, override=None, where: str = "plan"):
     desc = (doc.get("devices") or {}).get("gripper")
     if not isinstance(desc, dict):
         raise PlanFileError(f"{where}: the plan has no gripper (devices.gripper is null); give one with --gripper")
-    names = [f.name for f in fields(Gripper) if f.name != "path"]
+    from ..devices import _NOT_SUMMARY
+
+    # the plan's devices.gripper is the device's summary(): every plain field (not the
+    # path, nor the [tcp]/[joints] frames, which the simulation does not use)
+    names = [f.name for f in fields(Gripper) if f.name not in _NOT_SUMMARY]
     if all(n in desc for n in names):
         try:
             values = {n: desc[n] for n in names}
