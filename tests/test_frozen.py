@@ -1,0 +1,68 @@
+"""Selections frozen on shared real parts (issue 14.8): the faster code must select what
+the code before it selected, to 1e-6 in the scores, or say here why a change is right.
+
+The "before" values were measured with gripselect at 68f406b (before issues 13 and 14),
+with --rest-on auto.  Each changed row names the rule that changed it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gripselect import plan
+from gripselect.readers import read_part
+
+PARTS = Path(__file__).resolve().parents[2] / "shared" / "parts"
+TWO = ("robotiq-2f85", "orange-vise-ov45-160ss3")
+CDWS = ("cdws-gripper", "cdws-vise")
+
+# (file, devices, status, rests on, grip faces, clamp faces, grip score, clamp score, why changed)
+FROZEN = [
+    ("io1-ug-214.stp", TWO, "no_handover", ("f4",), None, ("f5", "f5"), None, 36.862713449944806,
+     "was no_grip resting on its rim and hub (p 0.382, margin 0.01): --rest-on auto now lays the flange flat on f4 "
+     "(p 0.361, margin 3.46; issue 13.5); the 2F-85 then grips it on its own, but no grasp hands it over into the "
+     "4.5 in vise: no_handover with the pick grasps (13.4)"),
+    ("io1-ug-214.stp", CDWS, "ok", ("f4",), ("f11", "f11"), ("f5", "f5"), 64.18814227302471, 52.11957757248848,
+     "was no_grip on its rim; flat on f4 (13.5) the grip across the hub's cylinder f11 is practical and hands over, "
+     "its patches apart from the jaws' (13.1); the four best clamps, across the hub f11 (55.8), leave no room for "
+     "a grasp that hands over, so the selector takes the next, across f5 (52.1)"),
+    ("nist_ftc_11_asme1_rb.stp", TWO, "no_clamp", ("f2",), None, None, None, None,
+     "unchanged status; it now rests flat on f2 (13.5), not on a hull facet"),
+    ("isolated-heuristics-test.stp", TWO, "no_grip", ("f3",), None, ("f3", "f5"), None, 99.9923718883393, None),
+    ("isolated-heuristics-test.stp", CDWS, "ok", ("f3",), ("f7", "f9"), ("f3", "f5"), 76.17525658379674,
+     93.24039333984729, None),
+    ("cyl_w_rect_hole.stl", TWO, "ok", (), ("r1", "r1"), ("r1", "r1"), 90.10508301099192, 65.15310586176726,
+     "was no_grip: grip and clamp on the one cylindrical side r1 shared a face (the thesis' rule); by geometry the "
+     "pads and the jaws are apart on it (13.1, the round-shaft case)"),
+    ("0041_isolated_blends_test_09_colored.stp", CDWS, "ok", ("f80",), ("f22", "f31"), ("f79", "f80"),
+     43.60897020317065, 98.7008863826136, None),
+    ("face_recognition_sample_part.stp", TWO, "no_grip", ("f6",), None, ("f1", "f6"), None, 95.75399571421784, None),
+    ("ANC101.stp", TWO, "no_grip", ("f8",), None, ("f6", "f8"), None, 99.48982205940547, None),
+    ("0-1-3-10-10-23.step", TWO, "no_handover", ("f14",), None, ("f2", "f5"), None, 45.62700408849431,
+     "was no_grip: the 22 mm pads cover under 25 % of this 10 mm MFCAD part's faces; contact is now judged by "
+     "force (13.3) and grips exist, but none hands over into the vise: no_handover (13.4)"),
+]
+
+
+def _id(row):
+    return f"{row[0]}-{row[1][0]}"
+
+
+@pytest.mark.parametrize("row", FROZEN, ids=_id)
+def test_selection_is_frozen(row):
+    name, (gripper, vise), status, rest, grip, clamp, grip_score, clamp_score, _why = row
+    path = PARTS / name
+    if not path.exists():
+        pytest.skip(f"{path} is missing (../shared/parts)")
+    p = plan(read_part(path), gripper=gripper, vise=vise, rest_on="auto")
+    s = p.selection
+    assert s.status == status, s.reasons
+    assert (tuple(p.placement.faces) if p.placement else None) == rest
+    assert (tuple(p.candidate(s.grip).faces) if s.grip else None) == grip
+    assert (tuple(p.candidate(s.clamp).faces) if s.clamp else None) == clamp
+    if grip_score is not None:
+        assert abs(p.grip_scores[s.grip].value - grip_score) < 1e-6
+    if clamp_score is not None:
+        assert abs(p.clamp_scores[s.clamp].value - clamp_score) < 1e-6
