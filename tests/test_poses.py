@@ -335,3 +335,26 @@ def test_big_parts_leave_out_pairs_no_device_can_open_to():
     assert len(p.candidates) == 42 + 85 + 1
     # (at 2.4 kg of aluminium the staircase is over the test gripper's 2 kg payload)
     assert p.selection.status == "no_grip" and "overload" in p.selection.reasons[-1]
+
+
+def test_strip_cover_matches_the_polygon_overlay():
+    # the pad search over a line contact (a 0.5 mm strip of rectangles) scores positions by
+    # chords, not overlays: within 0.1 mm² of the exact area, for any pad turn and place
+    import shapely
+    from shapely.geometry import box as rect
+
+    from gripselect.poses import _strip_cover, _strip_intervals
+
+    strip = shapely.union_all([rect(-30, -0.25, -5, 0.25), rect(2, -0.25, 40, 0.25)])
+    st = _strip_intervals(strip)
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        phi = rng.uniform(0, 2 * math.pi)
+        x2, z2 = np.array([math.sin(phi), -math.cos(phi)]), np.array([math.cos(phi), math.sin(phi)])
+        p = rng.uniform([-40, -12], [40, 12], size=(1, 2))
+        a, b = x2 * 11, z2 * 10
+        ring = np.stack([p - a - b, p + a - b, p + a + b, p - a + b], axis=1)
+        exact = float(shapely.area(shapely.intersection(shapely.polygons(ring), strip))[0])
+        assert abs(_strip_cover(st, p, x2, z2, 11, 10)[0] - exact) < 0.1
+    # a region that is not a strip of rectangles is left to the overlay
+    assert _strip_intervals(shapely.Point(0, 0).buffer(3)) is None

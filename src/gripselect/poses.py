@@ -338,7 +338,7 @@ def grasp_poses(
             hp = _halfplane(ln[0], ln[1], bound)
             halfplane = hp if halfplane is None else halfplane.intersection(hp)
         p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, lines_c, halfplane,
-                       exact=any(lines), slack=tolerances.linear_mm)
+                       exact=tuple(lines), slack=tolerances.linear_mm)
         if p is None:
             where = " and ".join(fl.name for fl, _, _ in constraints) or "table"
             trials.append(PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),)))
@@ -670,15 +670,22 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
         cb = ca if region_b is region_a else shapely.area(shapely.intersection(pads, region_b))
         return np.minimum(ca, cb)
 
-    def cover(pts):
-        if exact:
-            return cover_exact(pts)
+    sides = (bool(exact), bool(exact)) if isinstance(exact, bool) else tuple(bool(e) for e in exact)
+    strips = [_strip_intervals(r) if line else None for r, line in zip((region_a, region_b), sides)]
+
+    def cover_one(region, strip, pts):
+        if strip is not None:
+            return _strip_cover(strip, pts, x2, z2, gripper.pad_width / 2, gripper.pad_height / 2)
         q = (pts[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
-        ca = shapely.contains_xy(region_a, q[:, 0], q[:, 1]).reshape(len(pts), -1).sum(axis=1) * cell
+        return shapely.contains_xy(region, q[:, 0], q[:, 1]).reshape(len(pts), -1).sum(axis=1) * cell
+
+    def cover(pts):
+        if any(s is None for s, line in zip(strips, sides) if line):
+            return cover_exact(pts)  # a line region that is not a strip of rectangles
+        ca = cover_one(region_a, strips[0], pts)
         if region_b is region_a:
             return ca
-        cb = shapely.contains_xy(region_b, q[:, 0], q[:, 1]).reshape(len(pts), -1).sum(axis=1) * cell
-        return np.minimum(ca, cb)
+        return np.minimum(ca, cover_one(region_b, strips[1], pts))
 
     def best_of(pts):
         pts = snap(pts)
@@ -702,6 +709,54 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     if fine is not None and round(fine_score, 6) > round(score, 6):
         return fine
     return best
+
+
+def _strip_intervals(region):
+    """A line contact's region (a union of thin rectangles along contact x, see
+    contacts._strip) as (intervals (k, 2) along x, z low, z high), or None if it is not
+    made of axis-aligned rectangles."""
+    geoms = [g for g in getattr(region, "geoms", [region]) if not g.is_empty]
+    if not geoms:
+        return None
+    out = []
+    for g in geoms:
+        if g.geom_type != "Polygon" or g.interiors:
+            return None
+        x0, z0, x1, z1 = g.bounds
+        if abs(g.area - (x1 - x0) * (z1 - z0)) > 1e-9 * max(1.0, g.area):
+            return None
+        out.append((x0, x1, z0, z1))
+    a = np.array(out)
+    return a[:, :2], float(a[:, 2].min()), float(a[:, 3].max())
+
+
+def _strip_cover(strip, pts: np.ndarray, x2: np.ndarray, z2: np.ndarray, half_u: float, half_v: float,
+                 slices: int = 4) -> np.ndarray:
+    """The area (mm², per pad centre (n, 2)) of a pad (half sizes half_u along x2,
+    half_v along z2) over a thin strip: the pad's chords along the strip at the middles
+    of ``slices`` sub-strips, clipped to the strip's intervals, times their thickness
+    (the midpoint rule: exact unless a pad corner falls inside the 0.5 mm strip, and then
+    within a few hundredths of a mm²).  Vectorised over pad centres: no polygon overlay."""
+    intervals, z_lo, z_hi = strip
+    h = (z_hi - z_lo) / slices
+    px, pz = pts[:, 0], pts[:, 1]
+    total = np.zeros(len(pts))
+    for k in range(slices):
+        zc = z_lo + (k + 0.5) * h
+        t0 = np.full(len(pts), -np.inf)
+        t1 = np.full(len(pts), np.inf)
+        for axis, half in ((x2, half_u), (z2, half_v)):
+            # the line point (t, zc) relative to the pad, along this pad axis: c·t + off
+            c = float(axis[0])
+            off = (zc - pz) * float(axis[1]) - px * c
+            if abs(c) > 1e-12:
+                lo, hi = (-half - off) / c, (half - off) / c
+                t0, t1 = np.maximum(t0, np.minimum(lo, hi)), np.minimum(t1, np.maximum(lo, hi))
+            else:
+                t1 = np.where(np.abs(off) <= half, t1, t0)
+        total += np.clip(np.minimum(t1[:, None], intervals[None, :, 1]) - np.maximum(t0[:, None], intervals[None, :, 0]),
+                         0.0, None).sum(axis=1)
+    return total * h
 
 
 def _access_field(part: Part, cand: Candidate, gripper: Gripper, ray, tol: Tolerances):

@@ -45,6 +45,7 @@ class RayCaster:
         self.tris = np.asarray(part.vertices, dtype=float)[np.asarray(part.triangles)]  # (m, 3, 3)
         self.scale = 1.0 + float(np.abs(self.tris).max()) if len(self.tris) else 1.0
         self._index: dict[tuple, tuple] = {}
+        self._proj: dict[tuple, tuple] = {}
 
     def _canonical(self, direction) -> tuple[np.ndarray, float]:
         d = unit(direction)
@@ -71,15 +72,26 @@ class RayCaster:
             self._index[key] = hit
         return hit
 
+    def _boxes(self, d: np.ndarray):
+        """The triangles' bounding boxes projected on the plane ⟂ d: (u, v, lo_u, hi_u,
+        lo_v, hi_v), cached per direction (a part's closing axes repeat)."""
+        key = tuple(np.round(d, 12))
+        hit = self._proj.get(key)
+        if hit is None:
+            u, v = plane_basis(d)
+            pu = self.tris @ u  # (m, 3)
+            pv = self.tris @ v
+            pad = 1e-9 * self.scale
+            hit = (u, v, pu.min(axis=1) - pad, pu.max(axis=1) + pad, pv.min(axis=1) - pad, pv.max(axis=1) + pad)
+            if len(self._proj) > 64:
+                self._proj.clear()
+            self._proj[key] = hit
+        return hit
+
     def _boxed(self, pts: np.ndarray, d: np.ndarray):
         """(line index, triangle index) pairs whose projected boxes contain the line, by
         direct box tests (no index)."""
-        u, v = plane_basis(d)
-        pu = self.tris @ u  # (m, 3)
-        pv = self.tris @ v
-        pad = 1e-9 * self.scale
-        lo_u, hi_u = pu.min(axis=1) - pad, pu.max(axis=1) + pad
-        lo_v, hi_v = pv.min(axis=1) - pad, pv.max(axis=1) + pad
+        u, v, lo_u, hi_u, lo_v, hi_v = self._boxes(d)
         qu, qv = pts @ u, pts @ v
         mask = (lo_u[None, :] <= qu[:, None]) & (hi_u[None, :] >= qu[:, None]) & \
                (lo_v[None, :] <= qv[:, None]) & (hi_v[None, :] >= qv[:, None])
