@@ -4,7 +4,15 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/speed.py [--quick] [--json out/speed.json] [--verify]
 
-Four sections, each printed as a table and written to the JSON file:
+The default section, **compare**, measures issue 14's targets twice in one run: on a
+checkout of ``--baseline`` (default 68f406b, before the work on speed) and on this tree,
+each part in a fresh process, and prints before, after and their ratio (on a busy
+machine the ratios, not the absolute times, are the figures to read)::
+
+    .venv/bin/python benchmarks/speed.py [--quick] [--baseline REV]
+
+The older sections (``--sections corpus,scaling,throughput``), each printed as a table
+and written to the JSON file:
 
 1. **corpus** — every part of ``../shared/parts/`` planned in a fresh process (so a
    crash or a hang costs one row, not the benchmark): the stage times the planner
@@ -292,9 +300,21 @@ def _child(args) -> int:
     return 0
 
 
+def _env(src: Path | None = None) -> dict:
+    """The child's environment: one BLAS thread; ``src``: the gripselect sources to run
+    (a baseline checkout's ``src``), first on the path."""
+    env = dict(os.environ)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
+    if src is not None:
+        env["PYTHONPATH"] = str(src) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
 def measure(path: Path, opts, *, units: str | None = None, tracemalloc: bool = False, profile: bool = False,
-            staged: bool = False, cap: int = 0, timeout: float = CHILD_TIMEOUT_S) -> dict:
-    """Run the child on one part, in a fresh process with a time limit."""
+            staged: bool = False, cap: int = 0, timeout: float = CHILD_TIMEOUT_S, src: Path | None = None) -> dict:
+    """Run the child on one part, in a fresh process with a time limit (``src``: the
+    gripselect sources to measure, default the installed ones)."""
     with tempfile.TemporaryDirectory(prefix="gripselect-speed-") as tmp:
         result = Path(tmp) / "result.json"
         cmd = [sys.executable, __file__, "--_child", "--path", str(path), "--result", str(result),
@@ -309,9 +329,7 @@ def measure(path: Path, opts, *, units: str | None = None, tracemalloc: bool = F
             cmd += ["--staged", "--cap", str(cap)]
         if opts.verify:
             cmd.append("--verify")
-        env = dict(os.environ)
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            env.setdefault(var, "1")
+        env = _env(src)
         try:
             proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=timeout, env=env)
         except subprocess.TimeoutExpired:
@@ -526,6 +544,165 @@ def throughput_section(opts) -> dict:
     return out
 
 
+# -- before and after (issue 14's targets, both trees measured in this run) ---------------------------
+
+#: the commit before the work on speed and the hand-over (issues 13 and 14)
+DEFAULT_BASELINE = "68f406b"
+
+
+def _baseline_tree(ref: str, tmp: Path) -> Path:
+    """A detached checkout of ``ref`` (this repository's history) under ``tmp``; its src."""
+    dest = tmp / "baseline"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "--force", str(dest), ref], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return dest / "src"
+
+
+def _drop_tree(tmp: Path) -> None:
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp / "baseline")],
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _wall(cmd: list[str], src: Path | None, runs: int = 5) -> float | None:
+    """Best wall time (s) of a command over ``runs`` runs (None if it fails)."""
+    best = None
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env(src), timeout=300)
+        dt = time.perf_counter() - t0
+        if r.returncode not in (0, 1):
+            return None
+        best = dt if best is None else min(best, dt)
+    return best
+
+
+def _startup(src: Path | None) -> dict:
+    py = sys.executable
+    bare = _wall([py, "-c", "pass"], src)
+    imp = _wall([py, "-c", "import gripselect"], src)
+    cube = ROOT / "src" / "gripselect" / "examples" / "cube.flat"
+    exe = Path(py).with_name("gripselect")
+    cmd = [py, "-c", "import sys; from gripselect.cli import main; sys.argv[0] = 'gripselect'; main()"]
+    whole = _wall(cmd + ["plan", str(cube), "--gripper", "cdws-gripper", "--vise", "cdws-vise", "--rest-on", "f4",
+                         "--expose", "S2", "--json"], src)
+    return {"python_s": bare, "import_s": (imp - bare) if imp and bare else None, "cube_command_s": whole,
+            "entry_point": str(exe)}
+
+
+def _throughput(src: Path | None, files: list[Path], opts, jobs: int = 2) -> dict:
+    """``batch`` over ``files`` with ``jobs`` workers, in a child process running ``src``."""
+    with tempfile.TemporaryDirectory(prefix="gripselect-tp-") as tmp:
+        lst = Path(tmp) / "files.json"
+        lst.write_text(json.dumps([str(f) for f in files]))
+        out = Path(tmp) / "out.jsonl"
+        code = ("import json, sys, time\n"
+                "from gripselect.batch import Settings, WorkerLimits, run_batch\n"
+                f"files = json.load(open({str(lst)!r}))\n"
+                f"s = run_batch(files, {str(out)!r}, Settings(gripper={opts.gripper!r}, vise={opts.vise!r}, "
+                f"rest_on='auto'), jobs={jobs}, limits=WorkerLimits(timeout_s=300), progress=False)\n"
+                "print(json.dumps({'seconds': s.seconds, 'statuses': dict(s.statuses)}))\n")
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(src), timeout=3600)
+        if r.returncode != 0:
+            return {"error": (r.stderr.strip().splitlines() or ["?"])[-1]}
+        doc = json.loads(r.stdout.strip().splitlines()[-1])
+        doc["parts_per_s"] = len(files) / doc["seconds"] if doc["seconds"] else None
+        return doc
+
+
+def compare_section(opts) -> dict:
+    """Every issue-14 target measured on the baseline tree and on this one, in this run."""
+    from gripselect.readers import FORMATS
+
+    files = sorted(p for p in CORPUS.iterdir() if p.suffix.lower() in FORMATS)
+    if opts.quick:
+        files = sorted(files, key=lambda p: p.stat().st_size)[:8]
+    catalog = sorted(CATALOG.glob("*.step"))[: (40 if opts.quick else None)]
+    out: dict = {"baseline": opts.baseline}
+    with tempfile.TemporaryDirectory(prefix="gripselect-compare-") as tmp:
+        tmp = Path(tmp)
+        trees = {"before": _baseline_tree(opts.baseline, tmp), "after": None}
+        try:
+            for label, src in trees.items():
+                side: dict = {"parts": []}
+                for f in files:
+                    r = measure(f, opts, src=src, timeout=opts.budget)
+                    if r.get("ok"):
+                        r["planning_s"] = r["total_s"] - r["timings"]["read"]
+                    side["parts"].append(r)
+                    print(f"  compare {label}: {f.name}: {r.get('total_s', r.get('error'))}", file=sys.stderr, flush=True)
+                side["startup"] = _startup(src)
+                text, nfaces = boss_plate(8 if opts.quick else 63)
+                plate = tmp / "boss_plate.flat"
+                plate.write_text(text)
+                side["boss_plate"] = measure(plate, opts, units="mm", src=src, timeout=opts.plate_budget)
+                side["boss_plate"]["generated_faces"] = nfaces
+                if catalog:
+                    side["throughput"] = _throughput(src, catalog, opts)
+                out[label] = side
+        finally:
+            _drop_tree(tmp)
+    rows = []
+    for label in ("before", "after"):
+        side = out[label]
+        good = [p for p in side["parts"] if p.get("ok")]
+        ratios = [p["planning_s"] / p["timings"]["read"] for p in good if p["timings"]["read"] > 0]
+        ftc10 = next((p for p in side["parts"] if "nist_ftc_10" in p["path"]), {})
+        side["summary"] = {
+            "measured": len(good), "parts": len(side["parts"]),
+            "median_plan_s": statistics.median(p["total_s"] for p in good) if good else None,
+            "max_plan_s": max((p["total_s"] for p in good), default=None),
+            "slowest": max(good, key=lambda p: p["total_s"])["path"].rsplit("/", 1)[-1] if good else None,
+            "over_1s": sum(1 for p in good if p["total_s"] >= 1.0) + (len(side["parts"]) - len(good)),
+            "median_planning_over_read": statistics.median(ratios) if ratios else None,
+            "import_s": side["startup"]["import_s"], "cube_command_s": side["startup"]["cube_command_s"],
+            "boss_plate_s": side["boss_plate"].get("total_s"),
+            "boss_plate_candidates": side["boss_plate"].get("candidates"),
+            "ftc10_peak_rss_mb": ftc10.get("maxrss_mb"),
+            "mfcad_parts_per_s_2_workers": (side.get("throughput") or {}).get("parts_per_s"),
+            "statuses": {s_: sum(1 for p in good if p.get("status") == s_) for s_ in ("ok", "no_grip", "no_clamp", "no_handover")},
+        }
+    b, a = out["before"]["summary"], out["after"]["summary"]
+    budget = f"> {opts.plate_budget:g}"
+    spec = [
+        ("median plan, in-process after imports (s)", "median_plan_s", "< 0.3", lambda v: v < 0.3),
+        ("slowest plan (s)", "max_plan_s", "< 1", lambda v: v < 1.0),
+        ("parts planned in ≥ 1 s (or not at all)", "over_1s", "0", lambda v: v == 0),
+        ("median (plan − read) / read", "median_planning_over_read", "≤ 1.0 (then 0.5)", lambda v: v <= 1.0),
+        ("import gripselect (s)", "import_s", "< 0.1", lambda v: v < 0.1),
+        ("flat-file cube, whole command (s)", "cube_command_s", "< 0.4", lambda v: v < 0.4),
+        (f"boss plate, {out['after']['boss_plate'].get('generated_faces')} faces (s)", "boss_plate_s", "< 10",
+         lambda v: v < 10),
+        ("peak RSS on nist_ftc_10 (MiB)", "ftc10_peak_rss_mb", "< 300", lambda v: v < 300),
+        ("MFCAD on 2 workers (parts/s)", "mfcad_parts_per_s_2_workers", "≥ 15", lambda v: v >= 15),
+    ]
+    targets_ = []
+    for name, key, goal, ok in spec:
+        bv, av = b.get(key), a.get(key)
+        ratio = (av / bv) if isinstance(av, (int, float)) and isinstance(bv, (int, float)) and bv else None
+        met = ok(av) if isinstance(av, (int, float)) else False
+        targets_.append({"target": name, "before": bv, "after": av, "after/before": ratio, "goal": goal, "met": met})
+        def shown(side, v):
+            if v is not None:
+                return v
+            if key == "boss_plate_s":
+                return budget  # measured, over the budget
+            return "-"  # not measured in this run (e.g. --quick leaves the part out)
+
+        rows.append([name, shown(b, bv), shown(a, av), ratio, goal, str(met)])
+    _table(f"issue 14 targets: before ({opts.baseline}) and after (this tree), measured in one run "
+           f"(load average at start {out.get('load', os.getloadavg()[0]):.2f})",
+           ["target", "before", "after", "after/before", "goal", "met"], rows)
+    per = []
+    for pb, pa in zip(out["before"]["parts"], out["after"]["parts"]):
+        per.append([Path(pa["path"]).name[:34], pb.get("total_s"), pa.get("total_s"),
+                    (pa["total_s"] / pb["total_s"]) if pa.get("total_s") and pb.get("total_s") else None,
+                    pb.get("status", pb.get("error", "")[:20]), pa.get("status", pa.get("error", "")[:20])])
+    _table("per part: plan() seconds (read included, after imports)", ["part", "before", "after", "ratio",
+                                                                        "status before", "status after"], per)
+    out["targets"] = targets_
+    return out
+
+
 def targets(result: dict) -> list[dict]:
     out = []
     c = result.get("corpus", {}).get("summary", {})
@@ -573,7 +750,12 @@ def main(argv=None) -> int:
     ap.add_argument("--verify", action="store_true", help="also time the MuJoCo verification of the best grasp")
     ap.add_argument("--gripper", default="robotiq-2f85")
     ap.add_argument("--vise", default="orange-vise-ov45-160ss3")
-    ap.add_argument("--sections", default="corpus,scaling,throughput", help="comma-separated subset of the sections")
+    ap.add_argument("--sections", default="compare", help="comma-separated sections: compare (issue 14's "
+                    "targets, before and after in one run; the default), corpus, scaling, throughput")
+    ap.add_argument("--plate-budget", type=float, default=120.0, help="compare: seconds the boss plate may take "
+                    "(default 120; the baseline needs more than 900)")
+    ap.add_argument("--baseline", default=DEFAULT_BASELINE, help="compare: the git revision measured as 'before' "
+                    f"(default {DEFAULT_BASELINE}, before issues 13 and 14)")
     ap.add_argument("--budget", type=float, default=900.0, help="scaling: seconds plan() may take per part "
                     "(default 900); over it, the stages are timed one by one")
     ap.add_argument("--sizes", default=None, help="scaling: the k of the k × k boss plates, comma-separated "
@@ -614,6 +796,8 @@ def main(argv=None) -> int:
     if os.getloadavg()[0] > 0.5:
         print(f"warning: the machine is busy (load average {os.getloadavg()[0]:.2f}): wall times are inflated",
               file=sys.stderr)
+    if "compare" in sections and CORPUS.is_dir():
+        result["compare"] = compare_section(args)
     if "corpus" in sections and CORPUS.is_dir():
         result["corpus"] = corpus_section(args)
     if "scaling" in sections:

@@ -157,7 +157,10 @@ def plan(
                   "give the pose (--rest-on auto, a face or a direction)")
         _plan_every_pose(part, kwargs, as_json, output)
         return
-    result = run_plan(part, rest_on=rest_on, **kwargs)
+    from .progress import status_line
+
+    with status_line() as progress:
+        result = run_plan(part, rest_on=rest_on, progress=progress, **kwargs)
     doc = plan_to_dict(result)
     verification = None
     if verify:
@@ -217,7 +220,10 @@ def _plan_every_pose(part, kwargs, as_json: bool, output) -> None:
     from .planner import plan_all
     from .report.jsonout import dumps, plan_to_dict
 
-    plans = plan_all(part, **kwargs)
+    from .progress import status_line
+
+    with status_line() as progress:
+        plans = plan_all(part, progress=progress, **kwargs)
     doc = {"schema": "gripselect.plans/1", "plans": [plan_to_dict(p) for p in plans]}
     text = dumps(doc)
     if output is not None:

@@ -215,6 +215,19 @@ def _explain_handover(selection: Selection, part: Part, by_id, grips, clamps, ho
     return dataclasses.replace(selection, suggestions=tuple(out))
 
 
+def _memo(part: Part, key: tuple, make):
+    """What does not depend on the devices (stable poses, candidates, the collision
+    scene), computed once per part and kept on it: a second plan of the same Part with
+    other devices (or the no_handover suggestions' plans) reuses it.  Everything kept is
+    immutable."""
+    cache = part.__dict__.setdefault("_plan_memo", {})
+    if key not in cache:
+        if len(cache) > 16:
+            cache.clear()
+        cache[key] = make()
+    return cache[key]
+
+
 def _scorers(part, by_id, gripper, vise, load, scoring, geometry):
     """(grip score, clamp score, grip bound, clamp bound) functions of an evaluation."""
     from .score import clamp_bound, grip_bound, pose_score, robust_grip_score
@@ -293,6 +306,7 @@ def plan(
     handover_clearance: float | None = None,
     min_contact_width: float | None = None,
     suggest: bool = True,
+    progress=None,
 ) -> Plan:
     """Plan the grip and the clamp for a part.
 
@@ -329,6 +343,10 @@ def plan(
     min_contact_width : overrides the gripper's ``pad.min_contact_width`` (mm).
     suggest : with status ``no_handover``, try the other built-in vises and say which
         would work (one plan each).
+    progress : a callable ``progress(stage, detail)`` told of each stage as it starts
+        (``"read"``, ``"stable poses"``, ``"extract"``, ``"filter"``, ``"pose"``,
+        ``"hand-over"``, ``"suggest"``) with a short text such as ``"posing grip #12
+        (9 of 47 posed)"``; the CLI shows it as a status line on a terminal.
 
     Returns a :class:`Plan`.  Raises :class:`gripselect.UsageError` (bad options),
     :class:`gripselect.ReadError` / :class:`gripselect.LimitError` (the file),
@@ -336,6 +354,9 @@ def plan(
     """
     from .devices import load_setup
 
+    if progress is not None and not callable(progress):
+        raise UsageError(f"progress must be a callable progress(stage, detail), found {type(progress).__name__}")
+    say = progress if progress is not None else (lambda stage, detail: None)
     timings: dict[str, float] = {}
     notes: list[str] = []
     if scoring not in SCORERS:
@@ -382,6 +403,7 @@ def plan(
         from .readers import read_part
 
         t0 = time.perf_counter()
+        say("read", f"reading {Path(part).name}")
         part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
         total = time.perf_counter() - t0
         inner = dict(part.meta.get("timings", {}))
@@ -400,7 +422,8 @@ def plan(
         if stable is None:
             from .world import REST_PREFERENCE_FACTOR, preferred_pose
 
-            poses = stable_poses(part, tolerances)
+            say("stable poses", f"stable poses of {part.name} ({len(part.faces)} faces)")
+            poses = _memo(part, ("stable", tolerances), lambda: stable_poses(part, tolerances))
             stable_list = tuple(poses)
             stable = preferred_pose(poses)
             if stable is poses[0]:
@@ -425,7 +448,9 @@ def plan(
     if len(part.planar_faces) > LARGE_PART_FACES:
         max_width = max(d.max_opening for d in (g, v) if d is not None)
     stats: dict = {}
-    candidates = tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width))
+    say("extract", f"pairing {len(part.faces)} faces")
+    candidates, stats = _memo(part, ("candidates", tolerances, max_width), lambda: (
+        tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width)), stats))
     if stats.get("too_wide"):
         notes.append(f"{len(part.planar_faces)} planar faces: the {stats['too_wide']} pairs wider than the devices open "
                      f"(over {max_width:g} mm) were left out of the candidates")
@@ -437,10 +462,11 @@ def plan(
         from .collision import Scene
         from .raycast import ray_caster
 
-        scene, ray = Scene(part), ray_caster(part)
+        scene, ray = _memo(part, ("scene",), lambda: Scene(part)), ray_caster(part)
     if geometry and placement is None and g is not None:
         notes.append("no --rest-on given: grasp poses are not checked against the table")
     by_id = {c.id: c for c in candidates}
+    say("filter", f"filtering {len(candidates)} candidates")
     load = Load(part_mass(part, setup.density), setup.acceleration, None if placement is None else placement.up)
     coarse_g = coarse_grips(part, candidates, g, placement, tolerances, density=setup.density, geometry=geometry) if g is not None else None
     coarse_c = coarse_clamps(part, candidates, v, exposed, tolerances, geometry=geometry) if v is not None else None
@@ -452,9 +478,12 @@ def plan(
         notes.append(f"{pending} candidate evaluations passed the coarse filters: posed best first, stopping once "
                      "nothing unposed could beat the selection (--posing all poses every one)")
     posing_time = [0.0]
+    posed = [0]
 
     def complete_grip(ev):
         t = time.perf_counter()
+        posed[0] += 1
+        say("pose", f"posing grip #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_grip(part, by_id[ev.candidate], ev, g, placement, tolerances, load=load, options=grasp_options,
                         scene=scene, ray=ray)
         posing_time[0] += time.perf_counter() - t
@@ -462,6 +491,8 @@ def plan(
 
     def complete_clamp(ev):
         t = time.perf_counter()
+        posed[0] += 1
+        say("pose", f"posing clamp #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_clamp(part, by_id[ev.candidate], ev, v, exposed, tolerances, scene=scene)
         posing_time[0] += time.perf_counter() - t
         return out
@@ -489,6 +520,7 @@ def plan(
 
         def repose(cand, cpose):
             t = time.perf_counter()
+            say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
             c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
             opts = grasp_options or GraspOptions()
             # the fingertips clear the jaw tops by the table clearance, and the pads' lower
@@ -518,6 +550,8 @@ def plan(
         grips[selection.grip - 1].details["ferrari_canny_epsilon"] = ferrari_canny(
             pose.patches, cand.contact2part, cand.width, part.centroid, g.friction, part.radius)
     if selection.status == "no_handover":
+        if suggest:
+            say("suggest", "no hand-over: trying the other built-in vises")
         selection = _explain_handover(selection, part, by_id, grips, clamps, ho, g, v, handover_clearance,
                                       dict(setup=setup, rest_on=rest, stable=stable, expose=exposed, scoring=scoring,
                                            tolerances=tolerances, grasp_options=grasp_options, posing=posing,
@@ -556,4 +590,5 @@ def plan_all(part: Part | str | Path, **kwargs) -> list[Plan]:
                          limits=kwargs.pop("limits", None))
     else:
         kwargs.pop("units", None), kwargs.pop("solid", None), kwargs.pop("limits", None)
-    return [plan(part, rest_on="all", stable=sp, **kwargs) for sp in stable_poses(part, tolerances)]
+    poses = _memo(part, ("stable", tolerances), lambda: stable_poses(part, tolerances))
+    return [plan(part, rest_on="all", stable=sp, **kwargs) for sp in poses]
