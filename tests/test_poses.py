@@ -46,7 +46,7 @@ def test_slot_narrower_than_finger():
     assert wall_pair.width == pytest.approx(17)
     assert codes(p, wall_pair) == {"finger_does_not_fit"}
     msg = grip_of(p, wall_pair).failures[0].message
-    assert "needs 10.05 mm in front of face f4 but has 6.00 mm" in msg
+    assert "needs 10.05 mm in front of face f4 but has at most 6.00 mm" in msg
     # the outer sides (40 mm) can be grasped
     outer = by_faces(p, "f2", "f8")
     assert grip_of(p, outer).practical

@@ -294,6 +294,15 @@ def grasp_poses(
     coarse_a = region_a.simplify(SEARCH_SIMPLIFY_MM)
     coarse_b = coarse_a if region_b is region_a else region_b.simplify(SEARCH_SIMPLIFY_MM)
     access = _access_field(part, cand, gripper, ray, tolerances)
+    # a face with too little free space in front of it everywhere (a slot narrower than
+    # the finger): no approach can fit, so say so once instead of posing every approach
+    needed = gripper.pad_thickness + gripper.finger_thickness + options.contact_gap
+    for side, (gap_pts, free) in enumerate(access):
+        if len(gap_pts) and float(free.max()) < needed:
+            return [], [PoseTrial("all", (("finger_does_not_fit", f"finger {side + 1} needs {needed:.2f} mm in front of "
+                                                                  f"face {cand.faces[side]} but has at most "
+                                                                  f"{float(free.max()):.2f} mm anywhere on it "
+                                                                  "(a slot or pocket)"),))]
 
     c2w = None
     if placement is not None:
