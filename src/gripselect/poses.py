@@ -342,10 +342,14 @@ def grasp_poses(
             constraints.append((fl, *_lowest_linear(gripper, compose(fl.contact2floor, g2c0), fl.contact2floor,
                                                    width + 2 * gap, pre_opening, fl.back)))
         lines_c = [(slope, fl.clearance - low) for fl, slope, low in constraints]
-        halfplane = None
-        for ln in lines_c:
-            hp = _halfplane(ln[0], ln[1], bound)
-            halfplane = hp if halfplane is None else halfplane.intersection(hp)
+        def halfplane(lines_c=lines_c):
+            # the floors' half-planes of pad centres, built only when the erosion needs them
+            out = None
+            for ln in lines_c:
+                hp = _halfplane(ln[0], ln[1], bound)
+                out = hp if out is None else out.intersection(hp)
+            return out
+
         p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, lines_c, halfplane,
                        exact=tuple(lines), slack=tolerances.linear_mm)
         if p is None:
@@ -547,15 +551,31 @@ def _lowest_linear(gripper: Gripper, g2f0: np.ndarray, c2f: np.ndarray, closed: 
     open, and open moved back by ``back``) above a floor is ``low + slope · p`` for a
     pad centre p in contact (x, z): the boxes translate with p, their orientation does
     not change."""
-    configs = [(gripper_boxes(gripper, closed), 0.0), (gripper_boxes(gripper, pre_opening), 0.0),
-               (gripper_boxes(gripper, pre_opening), -back)]
-    low = math.inf
-    for boxes, dz in configs:
-        shift = np.eye(4)
-        shift[2, 3] = dz
-        f = compose(g2f0, shift)
-        low = min(low, min(lowest_z(b, f) for b in boxes))
+    centers, halves = _box_arrays(gripper, closed, pre_opening, back)
+    g = np.asarray(g2f0, dtype=float)
+    low = float((centers @ g[2, :3] + g[2, 3] - halves @ np.abs(g[2, :3])).min())
     return np.array([c2f[2, 0], c2f[2, 2]]), low
+
+
+_BOX_ARRAYS: dict = {}
+
+
+def _box_arrays(gripper: Gripper, closed: float, pre_opening: float, back: float) -> tuple[np.ndarray, np.ndarray]:
+    """The centres and half sizes (n, 3) of the gripper's boxes closed, open, and open
+    moved back by ``back`` along -z, in the gripper frame (kept per gripper and sizes:
+    every approach of a candidate uses the same)."""
+    key = (id(gripper), closed, pre_opening, back)
+    hit = _BOX_ARRAYS.get(key)
+    if hit is None or hit[0] is not gripper:
+        centers, halves = [], []
+        for opening, dz in ((closed, 0.0), (pre_opening, 0.0), (pre_opening, -back)):
+            for b in gripper_boxes(gripper, opening):
+                centers.append(np.asarray(b.center, dtype=float) + np.array([0.0, 0.0, dz]))
+                halves.append(np.asarray(b.size, dtype=float) / 2)
+        if len(_BOX_ARRAYS) > 256:
+            _BOX_ARRAYS.clear()
+        hit = _BOX_ARRAYS[key] = (gripper, np.array(centers), np.array(halves))
+    return hit[1], hit[2]
 
 
 def contact_width(patch, line: bool) -> float:
@@ -619,8 +639,9 @@ def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper
         kernel = np.array([x2 * s1 * gripper.pad_width / 2 + z2 * s2 * gripper.pad_height / 2
                            for s1, s2 in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         full = erode(overlap, kernel)
-        if halfplane is not None and not full.is_empty:
-            full = full.intersection(halfplane)
+        hp = halfplane() if callable(halfplane) else halfplane
+        if hp is not None and not full.is_empty:
+            full = full.intersection(hp)
         if not full.is_empty:
             return _nearest(full, target)
     # the positions where the pad can touch the overlap lie in this box (pad axes)
