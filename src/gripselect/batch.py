@@ -34,6 +34,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import signal
 import socket
 import stat
@@ -122,7 +123,9 @@ class Settings:
     max_file_mb: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "expose", tuple(self.expose))
+        from .arguments import one_or_many
+
+        object.__setattr__(self, "expose", one_or_many("Settings.expose", self.expose))
         for name in ("gripper", "vise"):
             value = getattr(self, name)
             if value is not None and _is_path_like(value) and Path(value).exists():
@@ -146,7 +149,21 @@ class Settings:
         from .devices import MATERIALS, load_gripper, load_setup, load_vise
         from .score import SCORERS
 
-        if self.posing not in ("auto", "all", "best"):
+        from .arguments import number, one_or_many
+
+        for name in ("gripper", "vise", "setup", "rest_on", "units", "material"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, (str, os.PathLike)):
+                raise UsageError(f"Settings.{name}: expected a name or a path (a string), found {value!r} "
+                                 f"({type(value).__name__})")
+        one_or_many("Settings.expose", self.expose)
+        number("Settings.density", self.density, low=0.0, high=30000.0, unit="kg/m³", low_open=True)
+        number("Settings.approach_step", self.approach_step, low=0.0, high=180.0, unit="deg", allow_none=False,
+               low_open=True)
+        number("Settings.table_clearance", self.table_clearance, low=0.0, high=1000.0, unit="mm", allow_none=False)
+        if not isinstance(self.geometry, bool):
+            raise UsageError(f"Settings.geometry: expected True or False, found {self.geometry!r}")
+        if not isinstance(self.posing, str) or self.posing not in ("auto", "all", "best"):
             raise UsageError(f"unknown posing {self.posing!r}; choose one of auto, all, best")
         if self.scoring not in SCORERS:
             raise UsageError(f"unknown scoring {self.scoring!r}; choose one of {', '.join(SCORERS)}")
@@ -354,6 +371,43 @@ def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[t
             done[key] = _Known(str(rec.get("path")), str(rec.get("status")), _reasons(rec),
                                            float(rec.get("seconds") or 0.0))
     return done, bad
+
+
+def _check_output(path: Path, inputs) -> None:
+    """Refuse an output that would overwrite or append to anything but a batch's own
+    JSONL: one of the inputs, a file that is not JSONL records, or a non-regular file."""
+    try:
+        target = path.resolve()
+    except (OSError, RuntimeError) as exc:
+        raise UsageError(f"-o {path}: cannot resolve the path ({exc})") from None
+    for p in inputs:
+        try:
+            same = Path(p).resolve() == target
+        except (OSError, RuntimeError):
+            same = False
+        if same:
+            raise UsageError(f"-o {path} is one of the parts to plan; give a new .jsonl file for the records")
+    if not path.exists():
+        return
+    if not path.is_file():
+        raise UsageError(f"-o {path} is not a regular file; give a .jsonl file for the records")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(65536)
+    except OSError as exc:
+        raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
+    first = next((line for line in head.splitlines() if line.strip()), None)
+    if first is None:
+        return  # empty: a new output
+    try:
+        doc = json.loads(first)
+    except ValueError:
+        doc = None
+    # a crash in the middle of the first record leaves its start
+    cut_short = doc is None and re.match(rb'\s*\{\s*"schema"\s*:\s*"gripselect\.', first) is not None
+    if not cut_short and (not isinstance(doc, dict) or "status" not in doc):
+        raise UsageError(f"-o {path} exists and is not a batch's JSONL records (its first line is not a record); "
+                         "give a new file, it is never appended to")
 
 
 class _Output:
@@ -1000,6 +1054,10 @@ def run_batch(
     Raises a GripselectError (UsageError, DeviceError, …) for bad settings or inputs
     before any part is planned.
     """
+    if not isinstance(settings, Settings):
+        raise UsageError(f"settings: expected a gripselect.batch.Settings, found {settings!r} ({type(settings).__name__})")
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]  # one file or folder, not its characters
     loaded = settings.validate()
     digest = settings.digest(loaded)
     paths = discover(inputs)
@@ -1011,6 +1069,7 @@ def run_batch(
     if limits.timeout_s is not None and limits.timeout_s <= 0:
         raise UsageError(f"--timeout must be positive, found {limits.timeout_s:g}")
     out_path = Path(output)
+    _check_output(out_path, paths)
     out = _Output(out_path)
     try:
         done, malformed = load_done(out_path, retry_failed=retry_failed)

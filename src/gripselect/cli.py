@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
+import click
 import typer
 from rich.console import Console
 
@@ -64,6 +65,10 @@ def _write(path: Path, text: str) -> None:
         _fail(f"cannot write {path}: {exc.strerror or exc}")
 
 
+#: the exit code of an uncaught exception (a bug); 0, 1 and 2 keep their meanings
+INTERNAL_ERROR_EXIT = 3
+
+
 def _guard(fn):
     """Run a command body: GripselectError → 'error: …', exit 2."""
     import functools
@@ -76,6 +81,12 @@ def _guard(fn):
             _fail(str(exc))
         except KeyboardInterrupt:
             _fail("interrupted", 130)
+        except (typer.Exit, typer.Abort, click.exceptions.ClickException):
+            raise
+        except Exception as exc:  # a bug: say so, with its own exit code (1 means "nothing feasible")
+            sys.stderr.write(f"internal error: {type(exc).__name__}: {exc} (please report it, with the command and "
+                             "the input)\n")
+            raise typer.Exit(INTERNAL_ERROR_EXIT)
 
     return wrapper
 

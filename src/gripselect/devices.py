@@ -794,6 +794,9 @@ def load_setup(path: str | Path) -> Setup:
         elif not isinstance(rest, str):
             raise DeviceError(f"{src}: field part.rest_on: expected a face name, a direction like '-z' or [0, 0, -1], 'auto' or 'all', found {rest!r}")
     expose_raw = f.get("part.expose")
+    if expose_raw is not None and f.get("task.expose") is not None:
+        raise DeviceError(f"{src}: both part.expose and task.expose are given; give the exposed entities once "
+                          "(task.expose)")
     if expose_raw is None:
         expose_raw = f.get("task.expose")
     expose: tuple[str, ...] = ()

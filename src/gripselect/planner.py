@@ -354,6 +354,13 @@ def plan(
     """
     from .devices import load_setup
 
+    from .arguments import check_plan_arguments, number, one_or_many
+
+    check_plan_arguments(gripper=gripper, vise=vise, setup=setup, rest_on=rest_on, scoring=scoring, units=units,
+                         solid=solid, tolerances=tolerances, geometry=geometry, grasp_options=grasp_options,
+                         material=material, posing=posing, suggest=suggest)
+    expose = one_or_many("expose", expose)
+    density = number("density", density, low=0.0, high=30000.0, unit="kg/m³", low_open=True)
     if progress is not None and not callable(progress):
         raise UsageError(f"progress must be a callable progress(stage, detail), found {type(progress).__name__}")
     say = progress if progress is not None else (lambda stage, detail: None)

@@ -65,6 +65,19 @@ class GraspOptions:
     approach_clearance: float = 5.0
     max_poses: int = 8
 
+    def __post_init__(self):
+        from .arguments import number
+        from .errors import UsageError
+
+        number("approach_step_deg (--approach-step)", self.approach_step_deg, low=0.0, high=180.0, unit="deg",
+               allow_none=False, low_open=True)
+        number("table_clearance (--table-clearance)", self.table_clearance, low=0.0, high=1000.0, unit="mm",
+               allow_none=False)
+        number("contact_gap", self.contact_gap, low=0.0, high=10.0, unit="mm", allow_none=False)
+        number("approach_clearance", self.approach_clearance, low=0.0, high=1000.0, unit="mm", allow_none=False)
+        if isinstance(self.max_poses, bool) or not isinstance(self.max_poses, int) or self.max_poses < 1:
+            raise UsageError(f"max_poses: expected a whole number at least 1, found {self.max_poses!r}")
+
 
 @dataclass(frozen=True, eq=False)
 class GraspPose:

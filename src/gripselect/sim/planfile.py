@@ -21,6 +21,14 @@ from . import DEFAULT_SETTINGS, PlanFileError, SimSettings, VerifyResult
 __all__ = ["PlanGrasp", "read_plan_file", "plan_gripper", "plan_file_grasps", "verify_plan_file"]
 
 PLAN_SCHEMA = "gripselect.plan/1"
+#: the largest plan file read (bytes)
+PLAN_FILE_MAX_BYTES = 256 << 20
+
+
+def _json_kind(value) -> str:
+    kinds = {dict: "an object", list: "an array", str: "a string", bool: "true/false", type(None): "null"}
+    return kinds.get(type(value), "a number" if isinstance(value, (int, float)) else type(value).__name__) + \
+        (f" ({value!r})" if isinstance(value, (str, int, float)) and not isinstance(value, bool) else "")
 
 
 @dataclass(frozen=True)
@@ -43,8 +51,16 @@ def read_plan_file(path: str | Path) -> dict:
         raise PlanFileError(f"{path}: no such plan file")
     if p.is_dir():
         raise PlanFileError(f"{path}: this is a folder, not a plan file")
+    if not p.is_file():
+        raise PlanFileError(f"{path}: is not a regular file (a pipe or a device); give the plan's JSON file")
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
+        with open(p, "rb") as fh:  # bounded: a plan file is a few MB at most
+            raw = fh.read(PLAN_FILE_MAX_BYTES + 1)
+        if len(raw) > PLAN_FILE_MAX_BYTES:
+            raise PlanFileError(f"{path}: more than {PLAN_FILE_MAX_BYTES >> 20} MiB; not a plan file")
+        doc = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise PlanFileError(f"{path}: the JSON is nested too deeply; not a plan file") from None
     except UnicodeDecodeError:
         raise PlanFileError(f"{path}: not a text file; expected the JSON of `gripselect plan --json`") from None
     except json.JSONDecodeError as exc:
@@ -61,6 +77,24 @@ def read_plan_file(path: str | Path) -> dict:
     for key in ("part", "devices", "setup", "candidates", "selection"):
         if key not in doc:
             raise PlanFileError(f"{path}: not a complete gripselect plan: the field {key!r} is missing")
+    for key, kind in (("part", dict), ("devices", dict), ("setup", dict), ("candidates", list), ("selection", dict)):
+        if not isinstance(doc[key], kind):
+            raise PlanFileError(f"{path}: {key} must be a JSON {'object' if kind is dict else 'array'}, found "
+                                f"{_json_kind(doc[key])}")
+    for key in ("gripper", "vise"):
+        value = doc["devices"].get(key)
+        if value is not None and not isinstance(value, dict):
+            raise PlanFileError(f"{path}: devices.{key} must be a JSON object or null, found {_json_kind(value)}")
+    for key in ("grip", "clamp"):
+        value = doc["selection"].get(key)
+        if value is not None and not isinstance(value, dict):
+            raise PlanFileError(f"{path}: selection.{key} must be a JSON object or null, found {_json_kind(value)}")
+    for i, c in enumerate(doc["candidates"]):
+        if not isinstance(c, dict) or isinstance(c.get("id"), bool) or not isinstance(c.get("id"), int):
+            raise PlanFileError(f"{path}: candidates[{i}] must be an object with an integer id, found {_json_kind(c)}")
+        for key in ("grip", "clamp"):
+            if c.get(key) is not None and not isinstance(c[key], dict):
+                raise PlanFileError(f"{path}: candidates[{i}].{key} must be a JSON object, found {_json_kind(c[key])}")
     return doc
 
 
@@ -79,15 +113,26 @@ def plan_gripper(doc: dict, override=None, where: str = "plan"):
     # the plan's devices.gripper is the device's summary(): every plain field (not the
     # path, nor the [tcp]/[joints] frames, which the simulation does not use)
     names = [f.name for f in fields(Gripper) if f.name not in _NOT_SUMMARY]
+    present = [n for n in names if n in desc]
+    if len(present) > 1 and len(present) < len(names):
+        missing = [n for n in names if n not in desc]
+        raise PlanFileError(f"{where}: devices.gripper lacks {', '.join(missing)}; give the gripper with --gripper")
     if all(n in desc for n in names):
+        values = {n: desc[n] for n in names}
+        for n in names:
+            if n in ("name", "description", "source"):
+                if not isinstance(values[n], str):
+                    raise PlanFileError(f"{where}: devices.gripper.{n} must be a string, found {_json_kind(values[n])}")
+                continue
+            v = values[n]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise PlanFileError(f"{where}: devices.gripper.{n} must be a number, found {_json_kind(v)} "
+                                    "(or give the gripper with --gripper)")
+            values[n] = float(v)
         try:
-            values = {n: desc[n] for n in names}
-            for n in names:
-                if n not in ("name", "description", "source"):
-                    values[n] = float(values[n])
             rebuilt = Gripper(**values)
-        except (TypeError, ValueError):
-            pass
+        except (TypeError, ValueError) as exc:
+            raise PlanFileError(f"{where}: devices.gripper is not a valid gripper ({exc})") from None
         else:
             from ..devices import _check_relations
 
@@ -202,9 +247,10 @@ def verify_plan_file(part_path, plan_path, *, top: int = 1, units: str | None = 
     part = read_part(part_path, units=units, solid=solid)
     _check_part(doc, part, where)
     setup = doc.get("setup") or {}
-    density = setup.get("density_kg_m3")
-    if not isinstance(density, (int, float)) or not (0 < density <= 30000):
-        density = 2700.0
+    density = setup.get("density_kg_m3", 2700.0)  # (plan files have always written it)
+    if isinstance(density, bool) or not isinstance(density, (int, float)) or not (0 < density <= 30000):
+        raise PlanFileError(f"{where}: setup.density_kg_m3 must be a density in kg/m³ above 0 and at most 30000, "
+                            f"found {_json_kind(density)}")
     placed = setup.get("part2world")
     if isinstance(placed, dict):
         part2world = _matrix(setup, "part2world", f"{where}: setup")
