@@ -4,6 +4,10 @@
 points) along +y from y = 0 to y = height, so the profile's edges become side faces and
 the caps are the y = 0 and y = height faces.  Circular holes through the prism (along
 y) use the CYLINDER/CIRCLE extension.
+
+``seams=True`` writes each cylinder as b-rep writers do: one loop of circle, seam,
+circle, seam reversed (else two loops of one circle each).  ``shuffle=seed`` lists every
+loop's edges in a random order (as some exporters do).
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ class _Flat:
     def face(self, loops: list[int], surface: str) -> None:
         self.faces.append((loops, surface))
 
-    def text(self, name: str) -> str:
+    def text(self, name: str, shuffle: int | None = None) -> str:
         n = len(self.faces)
         out = ["/PART MODEL", "/HEADER", f"  PART_NAME = '{name}' .", "/END_HEADER", "/TOPOLOGY", "/SHELLS"]
         out.append("  s1; " + ", ".join(f"f{i + 1}" for i in range(n)) + " .")
@@ -62,8 +66,18 @@ class _Flat:
         for i, (loops, s) in enumerate(self.faces):
             out.append(f"  f{i + 1}; " + ", ".join(f"loop{k}" for k in loops) + f"; {s} + .")
         out += ["/END_FACES", "/LOOPS"]
+        rng = None
+        if shuffle is not None:
+            import random
+
+            rng = random.Random(shuffle)
         for i, edges in enumerate(self.loops):
-            out.append(f"  loop{i + 1}; " + ", ".join(f"e{e} +" for e in edges) + " .")
+            edges = list(edges)
+            if rng is not None:
+                while len(edges) > 1 and edges == list(self.loops[i]):
+                    rng.shuffle(edges)
+            # a negative number is the edge walked backwards (the second use of a seam)
+            out.append(f"  loop{i + 1}; " + ", ".join(f"e{abs(e)} {'+' if e > 0 else '-'}" for e in edges) + " .")
         out += ["/END_LOOPS", "/EDGES"]
         for i, (a, b, c) in enumerate(self.edges):
             out.append(f"  e{i + 1}; v{a}, v{b}; {c} + .")
@@ -84,10 +98,12 @@ def _plane(normal, point) -> str:
     return f"PLANE; {normal[0]!r}, {normal[1]!r}, {normal[2]!r}; {d!r}"
 
 
-def prism(profile, height: float, *, holes=(), name: str = "prism", rotation=None, translation=(0, 0, 0)) -> str:
+def prism(profile, height: float, *, holes=(), name: str = "prism", rotation=None, translation=(0, 0, 0),
+          seams: bool = False, shuffle: int | None = None) -> str:
     """Flat-file text of ``profile`` (CCW list of (x, z)) extruded along y by ``height``.
 
     holes : (cx, cz, r) circles cut through the whole prism along y.
+    seams, shuffle : see the module's docstring.
     rotation, translation : a rigid motion (3×3, 3) applied to the whole part.
     """
     import numpy as np
@@ -125,9 +141,13 @@ def prism(profile, height: float, *, holes=(), name: str = "prism", rotation=Non
         ct = f.curves[-1].split(";")[0]
         et = f.edge(pt, pt, ct)
         s = f.surface(f"CYLINDER; {c0}; {ax}; {r!r}; IN")
-        lb = f.loop([eb])
-        lt = f.loop([et])
-        f.face([lb, lt], s)
+        if seams:
+            es = f.edge(pb, pt)  # a straight seam along the hole
+            f.face([f.loop([eb, es, et, -es])], s)
+        else:
+            lb = f.loop([eb])
+            lt = f.loop([et])
+            f.face([lb, lt], s)
         cap_holes_bottom.append(f.loop([eb]))
         cap_holes_top.append(f.loop([et]))
     # caps: y = 0 (normal -y) and y = height (normal +y), holes as inner loops
@@ -137,12 +157,33 @@ def prism(profile, height: float, *, holes=(), name: str = "prism", rotation=Non
     s1 = f.surface(_plane(f.vec((0.0, 1.0, 0.0)), f.pt((0.0, height, 0.0))))
     l1 = f.loop(top_e)
     f.face([l1, *cap_holes_top], s1)
-    return f.text(name)
+    return f.text(name, shuffle)
 
 
 def box(a: float, b: float, c: float, *, name: str = "box", **motion) -> str:
     """An a (x) × b (y) × c (z) box at the origin (then moved by ``motion``)."""
     return prism([(0, 0), (a, 0), (a, c), (0, c)], b, name=name, **motion)
+
+
+def shaft(radius: float, length: float, *, name: str = "shaft", shuffle: int | None = None) -> str:
+    """A round shaft along +z from the origin as a b-rep writer makes it: the side is one
+    face with one loop (bottom circle, seam, top circle, seam reversed), f1 the side,
+    f2 the bottom (z = 0), f3 the top."""
+    import numpy as np
+
+    f = _Flat(R=np.eye(3), T=np.zeros(3))
+    pb = f.point((radius, 0.0, 0.0))
+    pt = f.point((radius, 0.0, length))
+    f.curves.append(f"C1; CIRCLE; 0.0, 0.0, 0.0; 0.0, 0.0, 1.0; {radius!r}")
+    eb = f.edge(pb, pb, "C1")
+    f.curves.append(f"C2; CIRCLE; 0.0, 0.0, {length!r}; 0.0, 0.0, 1.0; {radius!r}")
+    et = f.edge(pt, pt, "C2")
+    es = f.edge(pb, pt, "C3")  # no /CURVES record: a straight line
+    side = f.surface(f"CYLINDER; 0.0, 0.0, 0.0; 0.0, 0.0, 1.0; {radius!r}; OUT")
+    f.face([f.loop([eb, es, -et, -es])], side)
+    f.face([f.loop([eb])], f.surface(_plane((0.0, 0.0, -1.0), (0.0, 0.0, 0.0))))
+    f.face([f.loop([et])], f.surface(_plane((0.0, 0.0, 1.0), (0.0, 0.0, length))))
+    return f.text(name, shuffle)
 
 
 def round_bar(radius: float, length: float, *, name: str = "bar") -> str:

@@ -167,9 +167,118 @@ def test_error_message_matches_design_example(tmp_path):
 
 
 def test_unclosed_loop(tmp_path):
-    # loop1 with e5 (v5–v4) in place of e2 (v2–v1): e5 does not meet e1 at v1
-    text = mutate("loop1; e1 +, e2 +, e3 +, e4 + .", "loop1; e1 +, e3 +, e2 +, e4 + .")
-    with pytest.raises(ReadError, match=rf"part\.flat:{line_of(text, 'loop1; e1')}: loop loop1 is not closed: edge e1 \(v1–v4\) does not meet edge e3 \(v3–v2\)"):
+    # loop1 without e4 (v4–v3): e1 ends at v4 and e3 at v3, 5 in apart
+    text = mutate("loop1; e1 +, e2 +, e3 +, e4 + .", "loop1; e1 +, e2 +, e3 + .")
+    with pytest.raises(ReadError, match=rf"part\.flat:{line_of(text, 'loop1; e1')}: loop loop1 is not closed: "
+                                        r"edge e1 \(v1–v4\) ends at v4 and edge e3 \(v3–v2\) at v3, 5 in apart"):
+        read_text(tmp_path, text)
+
+
+def test_unclosed_loop_names_the_small_gap(tmp_path):
+    # e4 ends at a new vertex v9, 0.01 in short of v3: the gap is between e4 and e3
+    text = mutate("e4; v4, v3; C4 + .", "e4; v4, v9; C4 + .")
+    text = mutate("P8; 0.0, 5.0, 0.0 .", "P8; 0.0, 5.0, 0.0 .\nP9; 5.0, 4.99, 0.0 .", text)
+    with pytest.raises(ReadError, match=r"loop loop1 is not closed: edge e3 \(v3–v2\) ends at v3 and edge e4 \(v4–v9\) "
+                                        r"at v9, 0\.01 in apart"):
+        read_text(tmp_path, text)
+
+
+def test_loop_of_two_cycles(tmp_path):
+    # loop1 also lists loop4's edges, which share no vertex with it
+    text = mutate("loop1; e1 +, e2 +, e3 +, e4 + .", "loop1; e1 +, e2 +, e3 +, e4 +, e9 +, e8 +, e6 +, e12 + .")
+    with pytest.raises(ReadError, match=rf"part\.flat:{line_of(text, 'loop1; e1')}: loop loop1 is not one closed cycle: "
+                                        r"edges e\d+, e\d+, e\d+, e\d+ and e\d+, e\d+, e\d+, e\d+ close separately; "
+                                        r"the nearest are edge e\d+ at v\d and edge e\d+ at v\d, 5 in apart"):
+        read_text(tmp_path, text)
+
+
+def test_edge_listed_three_times(tmp_path):
+    text = mutate("loop1; e1 +, e2 +, e3 +, e4 + .", "loop1; e1 +, e2 +, e3 +, e4 +, e1 -, e1 + .")
+    with pytest.raises(ReadError, match=r"loop loop1 lists edge e1 3 times; an edge is in a loop once, or twice as a seam"):
+        read_text(tmp_path, text)
+
+
+def test_figure_eight_loop(tmp_path):
+    # loop1 and the triangle v1–v6–v7 (a new diagonal e13) meet only at v1
+    text = mutate("loop1; e1 +, e2 +, e3 +, e4 + .", "loop1; e1 +, e2 +, e3 +, e4 +, e7 +, e8 +, e13 + .")
+    text = mutate("e12; v5, v8; C12 + .", "e12; v5, v8; C12 + .\n  e13; v1, v7; C13 + .", text)
+    with pytest.raises(ReadError, match=rf"part\.flat:{line_of(text, 'loop1; e1')}: loop loop1 passes through the same vertex twice \(v1\)"):
+        read_text(tmp_path, text)
+
+
+# -- loops as b-rep writers make them: any edge order, seams ------------------------------------
+
+
+def _same_part(a, b):
+    assert a.volume == pytest.approx(b.volume, rel=1e-12)
+    np.testing.assert_allclose(a.centroid, b.centroid, atol=1e-9)
+    assert [f.name for f in a.faces] == [f.name for f in b.faces]
+    for fa, fb in zip(a.faces, b.faces):
+        assert (fa.kind, fa.label, sorted(fa.edges)) == (fb.kind, fb.label, sorted(fb.edges))
+        assert fa.area == pytest.approx(fb.area, rel=1e-9)
+        np.testing.assert_allclose(fa.centroid, fb.centroid, atol=1e-9)
+        if fa.normal is not None:
+            np.testing.assert_allclose(fa.normal, fb.normal, atol=1e-12)
+        for la, lb in zip(fa.loops, fb.loops):
+            # the same closed polygon, maybe from another start point
+            assert len(la) == len(lb)
+            assert {tuple(np.round(p, 9)) for p in la} == {tuple(np.round(p, 9)) for p in lb}
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_shuffled_loop_edges_read_the_same(tmp_path, seed):
+    profile = [(0, 0), (50, 0), (50, 12), (12, 12), (12, 40), (0, 40)]
+    ordered = prism(profile, 20, holes=[(32, 6, 4)], name="l", seams=True)
+    shuffled = prism(profile, 20, holes=[(32, 6, 4)], name="l", seams=True, shuffle=seed)
+    assert shuffled != ordered
+    a, b = parse_flat(ordered, units="mm"), parse_flat(shuffled, units="mm")
+    _same_part(a, b)
+    from gripselect.planner import plan
+    from test_poses import GRIPPER
+
+    def sig(p):
+        return sorted((c.kind, c.faces, round(c.width, 6), tuple(np.round(c.center, 6))) for c in plan(p, gripper=GRIPPER, rest_on="-z").candidates)
+
+    assert sig(a) == sig(b)
+
+
+def test_shuffled_cube_reads_the_same(tmp_path):
+    text = mutate("loop1; e1 +, e2 +, e3 +, e4 + .", "loop1; e3 -, e1 +, e4 +, e2 - .")
+    text = mutate("loop4; e9 +, e8 +, e6 +, e12 + .", "loop4; e6 +, e9 +, e12 +, e8 + .", text)
+    _same_part(read_part(CUBE), read_text(tmp_path, text))
+
+
+def test_flat_cylinder_with_a_seam(tmp_path):
+    from flatgen import shaft
+
+    text = shaft(0.5, 3.0)
+    assert "e3 +" in text and "e3 -" in text  # the seam, once each way, in the side's one loop
+    part = read_text(tmp_path, text)
+    assert part.volume == pytest.approx(math.pi * 12.7**2 * 76.2, rel=1e-3)  # 3° chords
+    side = part.face("f1")
+    assert side.kind == "cylinder" and side.convex
+    assert side.radius == pytest.approx(12.7)
+    assert side.area == pytest.approx(2 * math.pi * 12.7 * 76.2, rel=1e-9)
+    np.testing.assert_allclose(side.centroid, [0, 0, 38.1], atol=1e-6)
+    # the same shaft as two circle loops (our older form) reads the same
+    two_loops = read_text(tmp_path, round_bar(0.5, 3.0), name="bar.flat")
+    assert two_loops.volume == pytest.approx(part.volume, rel=1e-9)
+    assert two_loops.face("f1").area == pytest.approx(side.area, rel=1e-9)
+
+
+def test_hole_with_a_seam_in_any_order(tmp_path):
+    ordered = parse_flat(prism([(0, 0), (40, 0), (40, 30), (0, 30)], 20, holes=[(20, 15, 8)], name="b"), units="mm")
+    for seed in (None, 4, 5):
+        seamed = parse_flat(prism([(0, 0), (40, 0), (40, 30), (0, 30)], 20, holes=[(20, 15, 8)], name="b", seams=True,
+                                  shuffle=seed), units="mm")
+        assert seamed.volume == pytest.approx(ordered.volume, rel=1e-9)
+        hole = next(f for f in seamed.faces if f.kind == "cylinder")
+        assert hole.convex is False and hole.area == pytest.approx(2 * math.pi * 8 * 20, rel=1e-9)
+
+
+def test_seam_edge_that_is_a_circle(tmp_path):
+    text = round_bar(0.5, 3.0).replace("loop1; e1 + .", "loop1; e1 +, e1 - .")
+    with pytest.raises(ReadError, match=r"loop loop1 lists edge e1 twice, but a seam runs between two vertices"):
         read_text(tmp_path, text)
 
 

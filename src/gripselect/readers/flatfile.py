@@ -25,8 +25,9 @@ and line.
 
 Two readings the seed's own cube forces, documented here:
 - Loop edge senses in Appendix A do not chain head to tail (loop2 lists e10 v7→v2 then
-  e8 v7→v6), so a loop is read as a closed cycle of edges that share vertices; its
-  direction comes from the face's surface and sense, not from the edge senses.
+  e8 v7→v6), so a loop is read as a closed cycle of edges that share vertices, listed in
+  any order; its direction comes from the face's surface and sense, not from the edge
+  senses.  An edge listed twice in one loop is a seam (a b-rep cylinder's side).
 - A curve with no /CURVES record is the straight line between its vertices.
 
 The cylinder extension: ``OUT`` means the material is inside the cylinder (a shaft or a
@@ -380,7 +381,7 @@ class _Reader:
                 edges[ename].loops.append(lname)
             if not refs:
                 raise self.error(rec.line, f"loop {lname} has no edges")
-            loop_points[lname] = self.chain(rec, lname, [edges[e] for e in refs], point_names)
+            loop_points[lname] = self.chain(rec, lname, [edges[e] for e in refs], point_names, coords)
             loop_edges[lname] = refs
         for ename, edge in edges.items():
             if len(edge.loops) != 2:
@@ -539,49 +540,173 @@ class _Reader:
         out.append(ib)
         return out
 
-    def chain(self, rec: _Record, lname: str, edges: list[_Edge], point_names: list[str]) -> list[int]:
-        """Order a loop's edges into one closed polygon of point indices."""
+    def chain(self, rec: _Record, lname: str, edges: list[_Edge], point_names: list[str],
+              coords: list[np.ndarray]) -> list[int]:
+        """Order a loop's edges into one closed polygon of point indices.
+
+        The edges may be listed in any order and their senses are not used (the seed's
+        cube does not chain head to tail); an edge listed twice is a seam, walked once
+        each way (the side of a b-rep cylinder: circle, seam, circle, seam reversed).
+        Returns the point indices of the closed polygon, its first point not repeated;
+        a seam's end points appear twice.  A loop that does not close is a ReadError
+        naming the two edges whose ends do not meet and the gap between them.
+        """
+        uses: dict[str, int] = {}
+        for e in edges:
+            uses[e.name] = uses.get(e.name, 0) + 1
+        for name, n in uses.items():
+            if n > 2:
+                raise self.error(rec.line, f"loop {lname} lists edge {name} {n} times; an edge is in a loop once, "
+                                           "or twice as a seam (once each way)")
+        seams = {name for name, n in uses.items() if n == 2}
+        for e in edges:
+            if e.name in seams and e.samples[0] == e.samples[-1]:
+                raise self.error(rec.line, f"loop {lname} lists edge {e.name} twice, but a seam runs between two "
+                                           f"vertices and {e.name} starts and ends at v{e.a[1:]}")
         if len(edges) == 1:
             e = edges[0]
             if e.samples[0] != e.samples[-1]:
                 raise self.error(rec.line, f"loop {lname} is not closed: its only edge {e.name} runs from v{e.a[1:]} to v{e.b[1:]}")
             return e.samples[:-1]
-        first, second = edges[0], edges[1]
-        ends2 = {second.samples[0], second.samples[-1]}
-        if first.samples[-1] in ends2:
-            seq = list(first.samples)
-        elif first.samples[0] in ends2:
-            seq = list(reversed(first.samples))
-        else:
-            raise self.error(
-                rec.line,
-                f"loop {lname} is not closed: edge {first.name} (v{first.a[1:]}–v{first.b[1:]}) "
-                f"does not meet edge {second.name} (v{second.a[1:]}–v{second.b[1:]})",
-            )
-        start = seq[0]
-        out = seq[:-1]
-        at = seq[-1]
-        for prev, e in zip(edges, edges[1:]):
-            if e.samples[0] == at:
-                s = e.samples
-            elif e.samples[-1] == at:
-                s = list(reversed(e.samples))
-            else:
-                raise self.error(
-                    rec.line,
-                    f"loop {lname} is not closed: edge {e.name} (v{e.a[1:]}–v{e.b[1:]}) does not meet "
-                    f"edge {prev.name} at {_point_label(at, point_names).replace('point ', '')}",
-                )
+        walk = self._walk_in_order(edges) if not seams else None
+        if walk is None:
+            walk = self._walk_any_order(rec, lname, edges, point_names, coords)
+            if len(seams) == 1:
+                walk = _open_seam(walk, next(iter(seams)), coords)
+        out: list[int] = []
+        for e, forward in walk:
+            s = e.samples if forward else e.samples[::-1]
             out.extend(s[:-1])
-            at = s[-1]
-        if at != start:
+        if not seams and len(set(out)) != len(out):
+            seen: set[int] = set()
+            twice = next(i for i in out if i in seen or seen.add(i))
+            raise self.error(rec.line, f"loop {lname} passes through the same vertex twice "
+                                       f"({_point_label(twice, point_names).replace('point P', 'v')})")
+        return out
+
+    @staticmethod
+    def _walk_in_order(edges: list[_Edge]) -> list[tuple[_Edge, bool]] | None:
+        """The loop walked in the file's order, each edge forwards or backwards so that
+        it meets the next; None when the listed order does not chain."""
+        first, second = edges[0], edges[1]
+        ends2 = (second.samples[0], second.samples[-1])
+        if first.samples[-1] in ends2:
+            walk, at = [(first, True)], first.samples[-1]
+        elif first.samples[0] in ends2:
+            walk, at = [(first, False)], first.samples[0]
+        else:
+            return None
+        start = first.samples[0] if walk[0][1] else first.samples[-1]
+        for e in edges[1:]:
+            if e.samples[0] == at:
+                walk.append((e, True))
+                at = e.samples[-1]
+            elif e.samples[-1] == at:
+                walk.append((e, False))
+                at = e.samples[0]
+            else:
+                return None
+        return walk if at == start else None
+
+    def _walk_any_order(self, rec: _Record, lname: str, edges: list[_Edge], point_names: list[str],
+                        coords: list[np.ndarray]) -> list[tuple[_Edge, bool]]:
+        """One closed walk through every listed edge (an Euler circuit of the loop's
+        edges as a graph on its vertices), starting with the first edge as written."""
+        at_vertex: dict[int, list[int]] = {}
+        for k, e in enumerate(edges):
+            at_vertex.setdefault(e.samples[0], []).append(k)
+            at_vertex.setdefault(e.samples[-1], []).append(k)
+        dangling = [(v, k) for v, ks in at_vertex.items() if len(ks) % 2 for k in ks[:1]]
+        if dangling:
+            raise self._gap_error(rec, lname, edges, dangling, point_names, coords)
+        # Hierholzer: follow unused edges until stuck, splice the sub-circuits together
+        used = [False] * len(edges)
+        stack: list[tuple[int, int | None, bool]] = [(edges[0].samples[0], None, True)]
+        circuit: list[tuple[int, bool]] = []
+        while stack:
+            v, k_in, fwd_in = stack[-1]
+            ks = at_vertex[v]
+            while ks and used[ks[-1]]:
+                ks.pop()
+            if ks:
+                k = ks.pop()
+                used[k] = True
+                e = edges[k]
+                forward = e.samples[0] == v
+                stack.append((e.samples[-1] if forward else e.samples[0], k, forward))
+            else:
+                stack.pop()
+                if k_in is not None:
+                    circuit.append((k_in, fwd_in))
+        if not all(used):
+            reached = {edges[k].name for k, _ in circuit}
+            apart = [e for e in edges if e.name not in reached]
+            ends_a = {e.samples[i] for k, _ in circuit for e in (edges[k],) for i in (0, -1)}
+            ends_b = {e.samples[i] for e in apart for i in (0, -1)}
+            a, b = min(((i, j) for i in ends_a for j in ends_b),
+                       key=lambda ij: float(np.linalg.norm(coords[ij[0]] - coords[ij[1]])))
+            ea = next(edges[k] for k, _ in circuit if a in (edges[k].samples[0], edges[k].samples[-1]))
+            eb = next(e for e in apart if b in (e.samples[0], e.samples[-1]))
+            gap = float(np.linalg.norm(coords[a] - coords[b])) / self.scale
             raise self.error(
                 rec.line,
-                f"loop {lname} is not closed: it ends at {_point_label(at, point_names)} but starts at {_point_label(start, point_names)}",
+                f"loop {lname} is not one closed cycle: edges {', '.join(sorted(reached, key=_natural))} and "
+                f"{', '.join(e.name for e in apart)} close separately; the nearest are edge {ea.name} at "
+                f"{_vertex(a, point_names)} and edge {eb.name} at {_vertex(b, point_names)}, {gap:.6g} {self.units} apart",
             )
-        if len(set(out)) != len(out):
-            raise self.error(rec.line, f"loop {lname} passes through the same vertex twice")
-        return out
+        circuit.reverse()
+        return [(edges[k], fwd) for k, fwd in circuit]
+
+    def _gap_error(self, rec: _Record, lname: str, edges: list[_Edge], dangling: list[tuple[int, int]],
+                   point_names: list[str], coords: list[np.ndarray]) -> ReadError:
+        """The ReadError for a loop with loose ends: the two nearest loose ends of
+        different edges (or of one edge), their edges and the gap between them."""
+        pairs = [(p, q) for i, p in enumerate(dangling) for q in dangling[i + 1:]] or [(dangling[0], dangling[0])]
+        (va, ka), (vb, kb) = min(pairs, key=lambda pq: (float(np.linalg.norm(coords[pq[0][0]] - coords[pq[1][0]])),
+                                                       pq[0][1] == pq[1][1]))
+        ea, eb = edges[ka], edges[kb]
+        gap = float(np.linalg.norm(coords[va] - coords[vb])) / self.scale
+        return self.error(
+            rec.line,
+            f"loop {lname} is not closed: edge {ea.name} (v{ea.a[1:]}–v{ea.b[1:]}) ends at {_vertex(va, point_names)} "
+            f"and edge {eb.name} (v{eb.a[1:]}–v{eb.b[1:]}) at {_vertex(vb, point_names)}, {gap:.6g} {self.units} apart",
+        )
+
+
+def _open_seam(walk: list[tuple[_Edge, bool]], seam: str, coords: list[np.ndarray]) -> list[tuple[_Edge, bool]]:
+    """A loop with one seam, walked so that it opens the surface along the seam.
+
+    ``walk``: (edge, forwards) pairs of a closed walk.  Rotated to start with the seam,
+    it is seam, ring A, seam back, ring B; unrolled along the seam it bounds a band
+    only when the two rings run round in opposite senses (the side of a cylinder:
+    bottom circle one way, top circle the other), so ring B is reversed when they do
+    not (the file's edge senses are not used, see :meth:`_Reader.chain`).
+    """
+    first = next(i for i, (e, _) in enumerate(walk) if e.name == seam)
+    walk = walk[first:] + walk[:first]
+    back = next(i for i, (e, _) in enumerate(walk) if i > 0 and e.name == seam)
+    ring_a, ring_b = walk[1:back], walk[back + 1:]
+
+    def circulation(ring):
+        idx = [i for e, fwd in ring for i in (e.samples if fwd else e.samples[::-1])[:-1]]
+        if len(idx) < 3:
+            return np.zeros(3)
+        p = np.asarray([coords[i] for i in idx])
+        return np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)
+
+    if float(circulation(ring_a) @ circulation(ring_b)) > 0:
+        ring_b = [(e, not fwd) for e, fwd in reversed(ring_b)]
+    return [walk[0], *ring_a, walk[back], *ring_b]
+
+
+def _vertex(i: int, point_names: list[str]) -> str:
+    """``vN`` for the point index of a vertex PN."""
+    return "v" + point_names[i][1:] if i < len(point_names) else "an arc sample"
+
+
+def _natural(name: str) -> tuple:
+    """Sort key putting e2 before e10."""
+    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name))
 
 
 def _unit_and_norm(v: np.ndarray) -> tuple[np.ndarray, float]:
