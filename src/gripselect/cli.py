@@ -61,6 +61,23 @@ def _write(path: Path, text: str) -> None:
         _fail(f"cannot write {path}: {exc.strerror or exc}")
 
 
+# -- --expose-color (faces the file colours; see docs/readers.md) --------------------------------------
+EXPOSE_COLOR_OPT = typer.Option([], "--expose-color", help="Leave exposed every face of this colour in the (STEP) file, '#RRGGBB'. Repeat for more.")
+
+
+def _with_colors(expose: List[str], colors: List[str]) -> List[str]:
+    """The --expose entities and the --expose-color colours (as ``#rrggbb`` entities)."""
+    from .part import normalise_color
+
+    out = list(expose)
+    for c in colors:
+        norm = normalise_color(c)
+        if norm is None:
+            _fail(f"--expose-color {c!r}: expected a colour #RRGGBB, like '#ff0000'")
+        out.append(norm)
+    return out
+
+
 def _guard(fn):
     """Run a command body: GripselectError → 'error: …', exit 2."""
     import functools
@@ -113,6 +130,7 @@ def plan(
     setup: Optional[Path] = SETUP_OPT,
     rest_on: Optional[str] = typer.Option(None, "--rest-on", help="What lies on the table: a face (f4), the part-frame direction pointing down (-z, 0,0,-1), auto (the most probable stable pose) or all (plan for every stable pose)."),
     expose: List[str] = typer.Option([], "--expose", help="An entity the vise must leave exposed: face fN, surface SN or edge eN. Repeat for more."),
+    expose_color: List[str] = EXPOSE_COLOR_OPT,
     scoring: str = typer.Option("default", "--scoring", help="Goodness index: default (holding margin, contact, centring, clearance), robust (default under grasp noise) or seed (the thesis' 1/distance to the centroid)."),
     units: Optional[str] = typer.Option(None, "--units", help=UNITS_HELP),
     solid: Optional[int] = typer.Option(None, "--solid", help="Which solid of a multi-solid CAD file (1-based)."),
@@ -137,6 +155,7 @@ def plan(
     from .poses import GraspOptions
     from .report.jsonout import dumps, plan_to_dict
 
+    expose = _with_colors(expose, expose_color)
     kwargs = dict(gripper=gripper, vise=vise, setup=setup, expose=expose, scoring=scoring, units=units, solid=solid,
                   geometry=geometry, grasp_options=GraspOptions(approach_step_deg=approach_step, table_clearance=table_clearance),
                   material=material, density=density, limits=_limits(max_faces, max_file_mb), posing=posing)
@@ -241,6 +260,7 @@ def batch(
     setup: Optional[Path] = SETUP_OPT,
     rest_on: Optional[str] = typer.Option(None, "--rest-on", help="What lies on the table: a face, a direction (-z), auto or all (as for plan)."),
     expose: List[str] = typer.Option([], "--expose", help="An entity the vise must leave exposed. Repeat for more."),
+    expose_color: List[str] = EXPOSE_COLOR_OPT,
     scoring: str = typer.Option("default", "--scoring", help="Goodness index: default, robust or seed."),
     units: Optional[str] = typer.Option(None, "--units", help=UNITS_HELP),
     approach_step: float = APPROACH_STEP_OPT,
@@ -258,7 +278,7 @@ def batch(
     from .batch import Settings, WorkerLimits, run_batch, summary_tables
 
     settings = Settings(gripper=gripper, vise=vise, setup=str(setup) if setup is not None else None, rest_on=rest_on,
-                        expose=tuple(expose), scoring=scoring, units=units, material=material, density=density,
+                        expose=tuple(_with_colors(expose, expose_color)), scoring=scoring, units=units, material=material, density=density,
                         approach_step=approach_step, table_clearance=table_clearance, geometry=geometry,
                         posing=posing, max_faces=max_faces, max_file_mb=max_file_mb)
     limits = WorkerLimits(timeout_s=timeout or None, memory_mb=memory_limit or None)

@@ -58,6 +58,8 @@ class Face:
         False for a hole; None for other kinds.
     label : ``x-y``, ``y-z``, ``z-x`` or ``oblique`` for planes; ``curved`` otherwise.
     edges : names of the edges bounding the face.
+    cad_name : the face's own name in the file (a named STEP ADVANCED_FACE), else None.
+    color : the face's colour in the file, ``#rrggbb`` (its own, else its solid's), else None.
     """
 
     name: str
@@ -76,6 +78,8 @@ class Face:
     radius: float | None = None
     convex: bool | None = None
     edges: tuple[str, ...] = ()
+    cad_name: str | None = None
+    color: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in FACE_KINDS:
@@ -213,8 +217,9 @@ class Part:
     vertices : (n, 3) float mm, mesh vertices.  triangles : (m, 3) int, outward-oriented.
     triangle_face : (m,) int, the index of the face each triangle belongs to.
     mass : volume, centroid, inertia.
-    entities : maps every nameable entity (faces, surfaces, edges, loops, regions) to the
-        names of the faces it touches; used to resolve ``--expose`` and ``--rest-on``.
+    entities : maps every nameable entity (faces, surfaces, edges, loops, regions, and
+        the file's face colours ``#rrggbb``) to the names of the faces it touches; used to
+        resolve ``--expose``, ``--expose-color`` and ``--rest-on``.
     warnings : what the reader repaired or approximated.
     """
 
@@ -245,13 +250,27 @@ class Part:
 
     def resolve(self, entity: str) -> tuple[str, ...]:
         """The faces an entity name touches: a face itself, a surface's faces, an edge's faces."""
+        if entity.startswith("#"):
+            return self._faces_of_color(entity)
         try:
             return self.entities[entity]
         except KeyError:
-            kinds = sorted({_kind_of(k) for k in self.entities})
+            kinds = sorted({_kind_of(k) for k in self.entities if not k.startswith("#")})
             raise SetupError(
                 f"part {self.name} has no entity {entity!r}; it names {', '.join(kinds)}"
             ) from None
+
+    def _faces_of_color(self, color: str) -> tuple[str, ...]:
+        """The faces of a colour ``#RRGGBB`` (any case, or ``#rgb``) the file gave them."""
+        want = normalise_color(color)
+        if want is None:
+            raise SetupError(f"{color!r} is not a colour: expected #RRGGBB, like '#ff0000'")
+        if want in self.entities:
+            return self.entities[want]
+        have = sorted(k for k in self.entities if k.startswith("#"))
+        if not have:
+            raise SetupError(f"part {self.name} has no face of colour {want}: its file gives its faces no colours")
+        raise SetupError(f"part {self.name} has no face of colour {want}; its faces' colours are {', '.join(have)}")
 
     # -- derived geometry -------------------------------------------------------------
     @property
@@ -351,6 +370,17 @@ def _kind_of(name: str) -> str:
         "r": "regions r…",
         "s": "shells s…",
     }.get(prefix, f"{prefix}…")
+
+
+def normalise_color(text: str) -> str | None:
+    """``#RRGGBB`` or ``#rgb`` (any case) → ``#rrggbb``; None if ``text`` is not one."""
+    t = text.strip().lower()
+    h = t[1:] if t.startswith("#") else ""
+    if len(h) == 3:
+        h = "".join(c * 2 for c in h)
+    if len(h) != 6 or any(c not in "0123456789abcdef" for c in h):
+        return None
+    return "#" + h
 
 
 def make_part(

@@ -285,7 +285,7 @@ def read_cad(
         return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     t0 = time.perf_counter()
     try:
-        shape, declared, warnings, occt = _load(p, fmt, src)
+        shape, declared, warnings, occt, labels = _load(p, fmt, src)
     except _NeedsIsolation as need:
         if hasattr(os, "fork"):
             return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
@@ -302,7 +302,7 @@ def read_cad(
         warnings.append(f"OCCT reported problems reading the file ({'; '.join(occt[:3])}); entities may be missing")
     try:
         return _build(shape, declared, warnings, occt, p=p, src=src, fmt=fmt, units=units, want_unit=want_unit,
-                      solid=solid, tolerances=tolerances, t0=t0, max_faces=max_faces)
+                      solid=solid, tolerances=tolerances, t0=t0, max_faces=max_faces, labels=labels)
     except ReadError as exc:
         if occt and "OCCT:" not in exc.reason:
             raise ReadError(exc.reason + _occt_reason(occt), path=src) from None
@@ -318,8 +318,12 @@ def read_cad(
         ) from None
 
 
-def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, solid, tolerances, t0, max_faces=None) -> Part:
-    """Everything after reading: units, the solid, checks, faces, mesh."""
+def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, solid, tolerances, t0, max_faces=None,
+           labels=None) -> Part:
+    """Everything after reading: units, the solid, checks, faces, mesh.
+
+    labels : the file's names and colours (STEP through XCAF), or None.
+    """
 
     # units: OCCT already converted the file to mm using its declared unit
     declared_short = _unit_name(declared) if declared else ("mm" if fmt == "brep" else None)
@@ -350,6 +354,18 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
         check_count(src, "max_faces", nfaces, max_faces, "faces of the solid, before meshing")
     stem = p.stem
     name = stem if nsolids <= 1 else f"{stem}#{index}"
+    solid_name = solid_color = None
+    face_labels: list[tuple[str | None, str | None]] = []
+    face_keys = None
+    if labels:
+        # the part's name: the file's one product, else the product holding this solid
+        solid_name, solid_color = labels.solid(chosen)
+        if nsolids == 1 and len(labels.products) == 1:
+            solid_name = labels.products[0]
+        face_labels = labels.faces(chosen)
+        face_keys = _map(chosen, TopAbs_FACE)
+        if solid_name:
+            name = solid_name
     if tessellated:
         if tessellated < nfaces:
             raise ReadError(
@@ -369,6 +385,10 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     t1 = time.perf_counter()
     data = _analyse(chosen, src, warnings, tolerances, mass=mass, invalid=invalid)
     t_faces = time.perf_counter() - t1
+    if face_labels:
+        data["faces"] = _labelled_faces(data["faces"], chosen, face_keys, face_labels, warnings)
+        for color in sorted({f.color for f in data["faces"] if f.color}):
+            data["entities"][color] = tuple(f.name for f in data["faces"] if f.color == color)
     tri = data["vertices"][data["triangles"]]
     mesh_volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
     if abs(mesh_volume - mass.volume) > MESH_VOLUME_ERROR_REL * mass.volume:
@@ -395,6 +415,8 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
         "triangles": int(len(data["triangles"])),
         "mesh_volume": mesh_volume,
         "watertight": data["watertight"],
+        "file_name": stem,
+        "color": solid_color,
     }
     return make_part(
         name=name,
@@ -811,6 +833,31 @@ def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: 
     return payload
 
 
+def _labelled_faces(faces: list[Face], final, before: _IndexedMap, labels: list[tuple[str | None, str | None]],
+                    warnings: list[str]) -> list[Face]:
+    """The faces with the file's face names and colours (``labels``, in the order of
+    ``before``: the faces of the solid as transferred).  ``final`` is the solid the
+    faces were made from, after scaling or repair: a face it shares with ``before``
+    takes that face's label, else (a scaled copy, a repair that kept the face count) the
+    label of the face with its index."""
+    fmap = _map(final, TopAbs_FACE)
+    same_count = fmap.Size() == before.Size()
+    out, lost = [], 0
+    for i, face in enumerate(faces):
+        k = before.FindIndex(fmap.FindKey(i + 1)) if i < fmap.Size() else 0
+        if k == 0 and same_count:
+            k = i + 1
+        if k == 0:
+            lost += 1
+            out.append(face)
+            continue
+        cad_name, color = labels[k - 1]
+        out.append(replace(face, cad_name=cad_name, color=color) if (cad_name or color) else face)
+    if lost and any(n or c for n, c in labels):
+        warnings.append(f"the repair changed the solid's faces: {lost} face(s) lost the names and colours the file gave them")
+    return out
+
+
 def _occt_errors(lines: list[str]) -> list[str]:
     """OCCT's error lines among captured messages, colour codes stripped, duplicates dropped."""
     import re
@@ -830,19 +877,25 @@ def _occt_reason(lines: list[str], n: int = 3) -> str:
     return f" (OCCT: {'; '.join(errs[:n])})"
 
 
-def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[str], list[str]]:
+def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[str], list[str], object]:
     """Read and transfer the file.
 
-    Returns (shape in mm, the declared unit name or None, warnings, OCCT's error lines).
+    Returns (shape in mm, the declared unit name or None, warnings, OCCT's error lines,
+    the names and colours: a :class:`~gripselect.readers.stepmeta.ShapeLabels` for STEP,
+    else None).
     """
     _sniff(p, fmt, src)
     warnings: list[str] = []
     occt: list[str] = []
     declared: str | None = None
+    labels = None
     if fmt == "step":
-        reader = STEPControl_Reader()
+        from .stepmeta import caf_reader, transfer
+
+        caf = caf_reader()  # XCAF: keeps names and colours; its Reader() is a STEPControl_Reader
         with _captured_messages() as msgs:
-            status = reader.ReadFile(str(p))
+            status = caf.ReadFile(str(p))
+        reader = caf.Reader()  # a copy sharing the work session (the model, its checks, units)
         _parsed()
         if status != IFSelect_RetDone:
             hint = " — is the file truncated?" if any("end of file" in m for m in msgs) else ""
@@ -871,8 +924,9 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
                 path=src,
             )
         with _captured_messages() as msgs:
-            reader.TransferRoots()
-            shape = reader.OneShape()
+            labels = transfer(caf)
+            # Reader() returns a copy: take it after the transfer, for the shapes it made
+            shape = caf.Reader().OneShape()
         occt += msgs
     elif fmt == "iges":
         reader = IGESControl_Reader()
@@ -904,7 +958,7 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
         declared = None
     if shape is None or shape.IsNull() or _count(shape, TopAbs_FACE) == 0:
         raise ReadError(f"the file holds no faces (expected a solid; found {_describe(shape)}){_occt_reason(occt)}", path=src)
-    return shape, declared, warnings, _occt_errors(occt)
+    return shape, declared, warnings, _occt_errors(occt), labels
 
 
 def _model_fails(reader) -> list[str]:

@@ -34,8 +34,11 @@ def _vec(v) -> list[float]:
 
 
 def part_to_dict(part) -> dict:
+    """The part's summary.  A part whose file names or colours its faces (STEP through
+    XCAF) also has ``color`` (its solid's ``#rrggbb``, or null) and ``faces``: per face
+    ``id`` (``fN``), ``name`` (the file's face name, or null) and ``color``."""
     s = part.summary()
-    return {
+    out = {
         "name": s["name"],
         "source": s["source"],
         "format": s["format"],
@@ -50,6 +53,10 @@ def part_to_dict(part) -> dict:
         "mass_exact": s["mass_exact"],
         "warnings": s["warnings"],
     }
+    if part.meta.get("color") or any(f.cad_name or f.color for f in part.faces):
+        out["color"] = part.meta.get("color")
+        out["faces"] = [{"id": f.name, "name": f.cad_name, "color": f.color} for f in part.faces]
+    return out
 
 
 def faces_to_list(part) -> list[dict]:
@@ -64,6 +71,8 @@ def faces_to_list(part) -> list[dict]:
             "area_mm2": _r(f.area),
             "centroid_mm": _vec(f.centroid),
             "loops": len(f.loops),
+            "cad_name": f.cad_name,
+            "color": f.color,
         }
         if f.normal is not None:
             d["normal"] = _vec(f.normal)
