@@ -237,3 +237,55 @@ def test_corpus_part_keeps_its_colors(name, colors):
     assert all(f.color for f in part.faces)
     assert part.name == path.stem  # the product's name in both files
     _assert_same_order(part, _plain_faces(path))
+
+
+# -- the HTML report offers the file's colours ------------------------------------------------------
+
+
+def test_html_report_offers_the_file_s_colors(block, tmp_path):
+    from gripselect.planner import plan
+    from gripselect.report.html import html_report, view_model
+
+    pl = plan(read_part(block), vise="cdws-vise", rest_on="-z")
+    view = view_model(pl)
+    assert view["part"]["face_colors"] == ["#0000ff", "#0000fe", "#d02711", "#d02711", "#d02711", "#00ff00"]
+    assert 'id="gs-file-colors"' in html_report(pl)
+    cube = plan(Path(__file__).parents[1] / "src" / "gripselect" / "examples" / "cube.flat", vise="cdws-vise", rest_on="f4")
+    assert view_model(cube)["part"]["face_colors"] is None
+    assert 'id="gs-file-colors"' not in html_report(cube)
+
+
+def test_html_file_colors_in_the_browser(block, tmp_path):
+    from test_report_html import _chromium, Chromium, _load  # the report tests' headless Chromium
+
+    from gripselect.planner import plan
+    from gripselect.report.html import write_html
+
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("headless Chromium is not installed (Debian: apt-get install chromium)")
+    path = write_html(plan(read_part(block), vise="cdws-vise", rest_on="-z"), tmp_path / "block.html")
+    b = Chromium(exe)
+    try:
+        try:
+            b.send("Browser.getVersion", timeout=30)
+        except Exception as exc:  # pragma: no cover - a broken install
+            pytest.skip(f"{exe} does not start headless: {exc}")
+        page, url = _load(b, path)
+        names = "JSON.stringify(document.getElementById('gs-grasp').data.map(t => t.name))"
+        assert not any(n.startswith("file colour") for n in json.loads(page.eval(names)))
+        page.eval("(() => { const c = document.getElementById('gs-file-colors'); c.click(); return true })()")
+        page.wait_for("window.gripselect.state.fileColors === true")
+        page.wait_for("document.getElementById('gs-grasp').data.some(t => t.name === 'file colour #0000ff')")
+        shown = json.loads(page.eval(names))
+        assert {"file colour #0000ff", "file colour #0000fe", "file colour #d02711", "file colour #00ff00"} <= set(shown)
+        colors = json.loads(page.eval("JSON.stringify(document.getElementById('gs-grasp').data"
+                                      ".filter(t => t.name.startsWith('file colour')).map(t => t.color))"))
+        assert sorted(colors) == ["#0000fe", "#0000ff", "#00ff00", "#d02711"]
+        # and back to the roles
+        page.eval("(() => { document.getElementById('gs-file-colors').click(); return true })()")
+        page.wait_for("window.gripselect.state.fileColors === false")
+        page.wait_for("!document.getElementById('gs-grasp').data.some(t => t.name.startsWith('file colour'))")
+        assert page.errors() == [] and page.requests(url) == []
+    finally:
+        b.close()

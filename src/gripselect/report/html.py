@@ -388,6 +388,9 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
             "edges": _pts(edges.reshape(-1, 6)) if len(edges) else [],
             "edge_faces": edge_faces.tolist(),
             "label_points": _pts(labels),
+            # the file's face colours (#rrggbb or null), or null when it gives none: the
+            # page offers them instead of the role colours
+            "face_colors": [f.color for f in part.faces] if any(f.color for f in part.faces) else None,
         },
         "exposed": {k: list(v) for k, v in exposed.items()},
         "expose": list(setup.expose),
@@ -525,6 +528,14 @@ def _summary_html(plan) -> str:
     return "".join(f"<div><dt>{k}</dt><dd>{v}</dd></div>" for k, v in items)
 
 
+def _file_colors_html(plan) -> str:
+    """The option to colour the part with its file's face colours (STEP), when it has them."""
+    if not any(f.color for f in plan.part.faces):
+        return ""
+    return ('<label class="ctl" id="gs-file-colors-label"><input type="checkbox" id="gs-file-colors"> '
+            "the file's colours</label>")
+
+
 def html_report(plan, verification: Sequence | None = None) -> str:
     """The whole report as one HTML document (str), with everything inlined."""
     from plotly.offline import get_plotlyjs
@@ -579,7 +590,8 @@ def html_report(plan, verification: Sequence | None = None) -> str:
 </figure>
 </section>
 <section id="inspect">
-<h2>Showing <span id="gs-showing"></span> <button type="button" id="gs-reset">show the selection</button></h2>
+<h2>Showing <span id="gs-showing"></span> <button type="button" id="gs-reset">show the selection</button>
+{_file_colors_html(plan)}</h2>
 <div id="gs-details" class="details"></div>
 </section>
 <section id="candidates">

@@ -85,11 +85,28 @@
   // -- traces -------------------------------------------------------------------------------------
   var LIGHT = { ambient: 0.65, diffuse: 0.45, specular: 0.04, roughness: 0.9, fresnel: 0.0 };
 
+  function fileColorTraces(xyz) {
+    // the part in its file's face colours (faces without one in the "other" grey)
+    var tris = V.part.triangles, tf = V.part.triangle_face, fc = V.part.face_colors;
+    var groups = {}, order = [];
+    for (var t = 0; t < tris.length; t++) {
+      var c = fc[tf[t]] || "";
+      if (!groups[c]) { groups[c] = { I: [], J: [], K: [] }; order.push(c); }
+      groups[c].I.push(tris[t][0]); groups[c].J.push(tris[t][1]); groups[c].K.push(tris[t][2]);
+    }
+    return order.map(function (c) {
+      var name = c ? "file colour " + c : "no colour in the file";
+      return { type: "mesh3d", name: name, legendgroup: "file:" + c, showlegend: true, x: xyz.x, y: xyz.y, z: xyz.z,
+               i: groups[c].I, j: groups[c].J, k: groups[c].K, color: c || PAL.other, opacity: 1, flatshading: true,
+               lighting: LIGHT, hoverinfo: "name", hovertemplate: name + "<br>x %{x:.2f}, y %{y:.2f}, z %{z:.2f} mm<extra></extra>" };
+    });
+  }
+
   function partTraces(part2scene, roles) {
     var xyz = points(part2scene, V.part.vertices);
     var tris = V.part.triangles, tf = V.part.triangle_face;
-    var out = [];
-    ROLES.forEach(function (role) {
+    var out = S.fileColors && V.part.face_colors ? fileColorTraces(xyz) : [];
+    if (!out.length) ROLES.forEach(function (role) {
       var I = [], J = [], K = [];
       for (var t = 0; t < tris.length; t++) {
         if (roles[tf[t]] === role) { I.push(tris[t][0]); J.push(tris[t][1]); K.push(tris[t][2]); }
@@ -346,6 +363,8 @@
     tr.addEventListener("keydown", function (e) { if (e.key === "Enter" || e.key === " ") { e.preventDefault(); inspect(id); } });
   });
   document.getElementById("gs-reset").addEventListener("click", function () { toSelection(); render(); });
+  var fileColors = document.getElementById("gs-file-colors");
+  if (fileColors) fileColors.addEventListener("change", function (e) { S.fileColors = e.target.checked; render(); });
   document.getElementById("gs-grip-pose").addEventListener("change", function (e) { S.gripPose = Number(e.target.value); render(); });
   document.getElementById("gs-clamp-pose").addEventListener("change", function (e) { S.clampPose = Number(e.target.value); render(); });
 
