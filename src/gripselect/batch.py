@@ -33,7 +33,6 @@ import datetime as _dt
 import hashlib
 import json
 import os
-import signal
 import socket
 import stat
 import sys
@@ -501,19 +500,11 @@ def _run_task(task: Mapping) -> dict:
 
 
 def _die_with_parent(parent: int | None) -> None:
-    """Linux: have the kernel kill this worker when the process that started it dies, so
-    that a worker stuck in OCCT does not outlive a killed batch."""
-    if parent is None or not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
+    """The kernel kills this worker when the batch that started it dies (see
+    :func:`gripselect.isolation.die_with_parent`)."""
+    from .isolation import die_with_parent
 
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
-    except Exception:  # pragma: no cover - no prctl
-        return
-    if os.getppid() != parent:  # the parent died before prctl
-        os._exit(1)
+    die_with_parent(parent)
 
 
 def _worker_main(fd: int, memory_mb: float | None, cad: bool, parent: int | None = None) -> None:
@@ -553,14 +544,9 @@ def _worker_main(fd: int, memory_mb: float | None, cad: bool, parent: int | None
 
 
 def _signal_name(returncode: int | None) -> str:
-    if returncode is None:
-        return "unknown"
-    if returncode < 0:
-        try:
-            return signal.Signals(-returncode).name
-        except ValueError:
-            return f"signal {-returncode}"
-    return f"exit {returncode}"
+    from .isolation import signal_name
+
+    return signal_name(returncode)
 
 
 _MEMORY_MARKS = ("MemoryError", "bad_alloc", "Cannot allocate memory", "out of memory", "Standard_OutOfMemory")
@@ -634,10 +620,9 @@ class _Worker:
         return self.task is not None and bool(t) and now - self.t0 > t
 
     def kill(self) -> None:
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
+        from .isolation import kill_group
+
+        kill_group(self.proc.pid)
         try:
             self.proc.wait(timeout=10)
         except Exception:

@@ -2,7 +2,8 @@
 
 :func:`read_cad` turns the file into a :class:`~gripselect.part.Part` in millimetres:
 
-1. **Read and transfer** with ``STEPControl_Reader`` / ``IGESControl_Reader`` /
+1. **Read and transfer** with ``STEPCAFControl_Reader`` (XCAF: names and colours,
+   see :mod:`gripselect.readers.stepmeta`) / ``IGESControl_Reader`` /
    ``BRepTools.Read_s``.  OCCT crashes (SIGSEGV) or hangs on some bad files, so:
 
    - the file is sniffed first (empty, binary, wrong header; IGES: every record's
@@ -15,7 +16,8 @@
      errors, unresolved references: a damaged file), or whose parsed model fails OCCT's
      check on a geometric or topological entity (a reference to an entity of the wrong
      type, which ``ReadFile`` does not report), is read entirely in a forked child
-     (where there is no fork: a fresh interpreter, ≈ 2 s more), because
+     (:mod:`gripselect.isolation`; where there is no fork: a fresh interpreter, ≈ 2 s
+     more), because
      ``TransferRoots`` can crash on it; a crash or a parser that never returns there is
      a ReadError here (damaged files only);
    - IGES and BREP files are read entirely in a forked child, whose Part comes back
@@ -38,7 +40,10 @@
    ``ShapeFix_Shape`` (warned).  A solid with free edges, or with no positive volume, is
    an error.  A negative volume (an inside-out solid) is reversed (warned).
 5. **Faces** ``f1…fn`` in the order of ``TopExp.MapShapes_s(solid, TopAbs_FACE)`` (a
-   deterministic topological exploration), each with its surface type
+   deterministic topological exploration; the shape XCAF transfers is the one
+   ``STEPControl_Reader`` makes, so the order is the same), each with the file's face
+   name and colour (``Face.cad_name``, ``Face.color``: its own colour, else its
+   solid's) and with its surface type
    (``BRepAdaptor_Surface.GetType()``: plane, cylinder, cone, sphere, torus, bspline,
    bezier, revolution, extrusion, offset, other) and loops (outer wire first, then the
    inner wires) as (k, 3) mm polylines.  Planes get their outward normal and offset,
@@ -81,12 +86,15 @@
 
 Entities: faces ``f1…`` (themselves), edges ``e1…`` (``MapShapes_s`` order over the
 solid; each maps to the faces it bounds), vertices ``v1…`` (the faces meeting there) and
-shells ``s1…`` (their faces).  Counts: solids (in the file), and the chosen solid's
-shells, faces, loops (wires), edges and vertices.  The part is named after the file
-(``bracket``; ``assembly#2`` for solid 2 of several).  ``meta``: ``timings`` (seconds
+shells ``s1…`` (their faces), and each face colour ``#rrggbb`` (the faces of that
+colour: ``--expose-color``).  Counts: solids (in the file), and the chosen solid's
+shells, faces, loops (wires), edges and vertices.  The part is named after its STEP
+product (the file's one product, or the product holding the chosen solid), else after
+the file (``bracket``; ``assembly#2`` for solid 2 of several).  ``meta``: ``timings`` (seconds
 for ``read`` — read, transfer, choose, check — and ``faces`` — face analysis and
 meshing), ``declared_units``, ``solid`` and ``solids``, ``deflection`` (``linear_mm``,
-``angular_rad``), ``triangles``, ``mesh_volume`` and ``watertight``.
+``angular_rad``), ``triangles``, ``mesh_volume``, ``watertight``, ``file_name`` (the
+file's stem) and ``color`` (the solid's colour, or None).
 """
 
 from __future__ import annotations
@@ -124,7 +132,6 @@ from OCP.IGESControl import IGESControl_Reader
 from OCP.Message import Message, Message_Gravity, Message_PrinterOStream
 from OCP.ShapeAnalysis import ShapeAnalysis_CanonicalRecognition
 from OCP.ShapeFix import ShapeFix_Shape, ShapeFix_Solid
-from OCP.STEPControl import STEPControl_Reader
 from OCP.TopAbs import (
     TopAbs_EDGE,
     TopAbs_FACE,
@@ -216,19 +223,15 @@ SURFACE_TYPES = {
 #: surface types that may in fact be a plane or a cylinder
 _RECOGNISABLE = ("bspline", "bezier", "revolution", "extrusion", "offset")
 
-#: set in the child process that reads a suspect file in isolation (see _read_isolated)
+#: set in the child process that reads a file in isolation (see _in_child)
 _IN_CHILD = False
-#: set in the forked child that reads an IGES or BREP file (see _read_forked)
-_FORKED = False
-#: in the forked child: a pipe written to once OCCT's parser has returned (see _parsed)
-_PARSED_FD = -1
 #: seconds OCCT's IGES or BREP parser may take in the forked child, plus this many per MiB
 #: of file: it loops forever on some damaged files (a BREP vertex missing a line)
 PARSE_TIMEOUT_S = 10.0
 PARSE_TIMEOUT_S_PER_MB = 2.0
 #: seconds a child process may take to read a suspect file
 ISOLATED_TIMEOUT_S = 600.0
-#: seconds the forked read of an IGES or BREP file may take (see _read_forked)
+#: seconds the forked read of an IGES, BREP or suspect STEP file may take (see _in_child)
 FORKED_TIMEOUT_S = 600.0
 
 
@@ -282,16 +285,13 @@ def read_cad(
             raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_MM)}", path=src)
     if fmt in ("iges", "brep") and not _IN_CHILD and hasattr(os, "fork"):
         _sniff(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
-        return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+        return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     t0 = time.perf_counter()
     try:
         shape, declared, warnings, occt, labels = _load(p, fmt, src)
     except _NeedsIsolation as need:
-        if hasattr(os, "fork"):
-            return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
-                                suspect=need.errors)
-        return _read_isolated(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, errors=need.errors,
-                              max_faces=max_faces)
+        return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
+                         suspect=need.errors)
     except ReadError:
         raise
     except Exception as exc:
@@ -436,76 +436,83 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     )
 
 
-# -- reading a suspect file in a child process --------------------------------------------------
+# -- reading in a child process (gripselect.isolation) -------------------------------------------
 
 
-def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str], max_faces=None) -> Part:
-    """Read a file OCCT found errors in (syntax errors, unresolved references) in a child process.
+def _child_read(path: str, fmt: str, units, solid, tolerances, max_faces) -> tuple:
+    """The read, in a child process: ("part", Part), ("error", (reason, path, line)) or
+    ("limit", message) — plain data, since not every exception pickles."""
+    global _IN_CHILD
+    _IN_CHILD = True
+    try:
+        return ("part", read_cad(path, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces))
+    except ReadError as exc:
+        return ("error", (exc.reason, exc.path, exc.line))
+    except LimitError as exc:
+        return ("limit", str(exc))
 
-    OCCT's ``TransferRoots`` can crash the process (SIGSEGV) on such files even though
-    ``ReadFile`` returned RetDone; in a child, a crash becomes a :class:`ReadError`.
-    Costs one interpreter start and OCP import (≈ 2 s); clean files never come here.
+
+def _in_child(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: list[str] | None = None) -> Part:
+    """Read the file entirely in a child process and return its Part.
+
+    Used for IGES and BREP files, and for a STEP file OCCT found errors in (``suspect``
+    holds them).  OCCT's IGES and BREP parsers build damaged shapes without a word of
+    warning (a curve of an unknown type, an edge without its geometry) and the next
+    OCCT call that walks them (BRepCheck, ShapeFix, the mesher) crashes (SIGSEGV) or
+    hangs; nothing tells such a file apart beforehand.  ``TransferRoots`` can crash on
+    a STEP file whose ``ReadFile`` reported errors; its parser has also been seen to
+    loop forever in a fresh interpreter on a file it had just parsed in this one.
+
+    So the read runs in a fork (:func:`gripselect.isolation.run_forked`; where there is
+    no fork, a fresh interpreter, ≈ 2 s more) and its Part or ReadError comes back; a
+    crash or a hang there becomes a ReadError here: the parser must return within
+    PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
+    FORKED_TIMEOUT_S (ISOLATED_TIMEOUT_S in a fresh interpreter).  The forked child
+    meshes on one thread (OCCT's thread pool does not survive a fork).
     """
-    import pickle
-    import subprocess
-    import sys
-
-    import gripselect
+    from .. import isolation
 
     src = str(p)
-    reason = "; ".join(errors[:3])
-    with tempfile.TemporaryDirectory(prefix="gripselect-read-") as tmp:
-        request, result = Path(tmp) / "request.pickle", Path(tmp) / "result.pickle"
-        request.write_bytes(pickle.dumps(
-            {"path": src, "fmt": fmt, "units": units, "solid": solid, "tolerances": tolerances, "result": str(result),
-             "max_faces": max_faces}
-        ))
-        env = dict(os.environ)
-        root = str(Path(gripselect.__file__).resolve().parents[1])
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        try:
-            proc = subprocess.run(
-                # not ``-m gripselect.readers.step``: that runs this module twice (as __main__
-                # and when imported), and OCCT's STEP parser then looped forever on a damaged file
-                [sys.executable, "-c", "import sys; from gripselect.readers.step import _child_main; "
-                 "sys.exit(_child_main(sys.argv[1]))", str(request)],
-                env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                timeout=ISOLATED_TIMEOUT_S,
-            )
-        except subprocess.TimeoutExpired:
-            raise ReadError(
-                f"OCCT found errors in the file (OCCT: {reason}) and reading it took over {ISOLATED_TIMEOUT_S:g} s; "
-                "expected a valid file",
-                path=src,
-            ) from None
-        if proc.returncode != 0 or not result.exists():
-            import signal
-
-            if proc.returncode < 0:
-                try:
-                    how = f"crashed ({signal.Signals(-proc.returncode).name})"
-                except ValueError:
-                    how = f"crashed (signal {-proc.returncode})"
-            else:
-                tail = proc.stderr.decode("utf-8", "replace").strip().splitlines()[-1:] or [""]
-                how = f"failed (exit {proc.returncode}{': ' + tail[0] if tail[0] else ''})"
-            raise ReadError(
-                f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and {how} while reading it; "
-                "expected a valid file",
-                path=src,
-            )
-        kind, payload = pickle.loads(result.read_bytes())
+    reason = "; ".join((suspect or [])[:3])
+    corrupted = f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and " if suspect else ""
+    args = dict(path=src, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+    forked = hasattr(os, "fork")
+    try:
+        if forked:
+            parse_s = PARSE_TIMEOUT_S + PARSE_TIMEOUT_S_PER_MB * p.stat().st_size / 2**20
+            kind, payload = isolation.run_forked(lambda: _child_read(**args), deadline_s=FORKED_TIMEOUT_S, stage_s=parse_s)
+        else:
+            kind, payload = isolation.run_in_interpreter("gripselect.readers.step:_child_read", args,
+                                                         deadline_s=ISOLATED_TIMEOUT_S)
+    except isolation.ChildLate as late:
+        what = (f"OCCT's parser did not finish in {late.seconds:.3g} s (it loops forever on some damaged files)"
+                if late.stage else f"OCCT did not finish reading the file in {late.seconds:g} s")
+        raise ReadError(f"{corrupted}{what}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=src) from None
+    except isolation.ChildCrashed as crash:
+        if suspect:
+            raise ReadError(f"{corrupted}crashed ({crash.how}) while reading it; expected a valid file", path=src) from None
+        raise ReadError(f"OCCT crashed ({crash.how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}",
+                        path=src) from None
+    except isolation.ChildFailed as failed:
+        if failed.detail.startswith(("exit", "no result")):
+            if suspect:
+                raise ReadError(f"{corrupted}failed ({failed.detail}) while reading it; expected a valid file",
+                                path=src) from None
+            raise ReadError(f"reading the file failed in a child process ({failed.detail}); "
+                            f"expected {_FORMAT_LABEL[fmt]}", path=src) from None
+        raise RuntimeError(f"reading {p} failed in the child process: {failed.detail}") from None  # a bug
     if kind == "error":
         message, epath, line = payload
         raise ReadError(message, path=epath, line=line)
     if kind == "limit":
         raise LimitError(payload)
-    part: Part = payload
-    _freeze(part)
-    warnings = list(part.warnings) + [
-        "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
-    ]
-    return replace(part, warnings=tuple(warnings))
+    _freeze(payload)
+    if suspect:
+        warnings = list(payload.warnings) + [
+            "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
+        ]
+        return replace(payload, warnings=tuple(warnings))
+    return payload
 
 
 def _freeze(part: Part) -> None:
@@ -516,25 +523,6 @@ def _freeze(part: Part) -> None:
         for arr in (*f.loops, f.centroid, f.normal, f.axis, f.origin):
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
-
-
-def _child_main(request_path: str) -> int:
-    """Entry of the child process: read the file, pickle the Part or the ReadError."""
-    import pickle
-
-    global _IN_CHILD
-    _IN_CHILD = True
-    req = pickle.loads(Path(request_path).read_bytes())
-    try:
-        part = read_cad(req["path"], fmt=req["fmt"], units=req["units"], solid=req["solid"], tolerances=req["tolerances"],
-                        max_faces=req.get("max_faces"))
-        out = ("part", part)
-    except ReadError as exc:
-        out = ("error", (exc.reason, exc.path, exc.line))
-    except LimitError as exc:
-        out = ("limit", str(exc))
-    Path(req["result"]).write_bytes(pickle.dumps(out))
-    return 0
 
 
 # -- reading ---------------------------------------------------------------------------------------
@@ -712,127 +700,6 @@ def _check_brep_tokens(text: str, lines: list[str], src: str) -> None:
         )
 
 
-def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: list[str] | None = None) -> Part:
-    """Read an IGES or BREP file (or a suspect STEP file: ``suspect`` holds the errors
-    OCCT found in it) entirely in a forked child and return its Part.
-
-    OCCT's IGES and BREP parsers build damaged shapes without a word of warning (a curve
-    of an unknown type, an edge without its geometry) and the next OCCT call that
-    walks them (BRepCheck, ShapeFix, the mesher) crashes (SIGSEGV) or hangs; nothing
-    tells such a file apart beforehand.  So the whole read runs in a fork of this
-    process (no interpreter start, no re-import) and its Part or ReadError comes back
-    pickled; a crash or a hang there becomes a ReadError here: the parser must return
-    within PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
-    FORKED_TIMEOUT_S.  The child meshes on one thread (OCCT's thread pool does not
-    survive a fork).
-
-    A STEP file OCCT found errors in (``suspect``) comes here because ``TransferRoots``
-    can crash on it; its parser has also been seen to loop forever in a fresh
-    interpreter on a file it had just parsed in this one, hence the same deadlines.
-    """
-    import pickle
-    import signal
-
-    import select
-
-    reason = "; ".join((suspect or [])[:3])
-    corrupted = f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and " if suspect else ""
-
-    fd, tmp = tempfile.mkstemp(prefix="gripselect-read-", suffix=".pickle")
-    os.close(fd)
-    parsed_r, parsed_w = os.pipe()
-    try:
-        pid = os.fork()
-        if pid == 0:  # the child: read, write the result, leave without any Python clean-up
-            code = 0
-            try:
-                global _IN_CHILD, _FORKED, _PARSED_FD
-                _IN_CHILD = _FORKED = True
-                os.close(parsed_r)
-                _PARSED_FD = parsed_w
-                import faulthandler
-
-                faulthandler.disable()  # a crash here is expected and reported by the parent
-                devnull = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(devnull, 1)
-                os.dup2(devnull, 2)
-                try:
-                    out = ("part", read_cad(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances,
-                                            max_faces=max_faces))
-                except ReadError as exc:
-                    out = ("error", (exc.reason, exc.path, exc.line))
-                except LimitError as exc:
-                    out = ("limit", str(exc))
-                except BaseException as exc:  # a bug: surfaces as one in the parent
-                    out = ("bug", f"{type(exc).__name__}: {exc}")
-                with open(tmp, "wb") as fh:
-                    pickle.dump(out, fh)
-            except BaseException:
-                code = 1
-            finally:
-                os._exit(code)
-        os.close(parsed_w)
-        parsed_w = -1
-        start = time.monotonic()
-        deadline = start + FORKED_TIMEOUT_S
-        size_mb = p.stat().st_size / 2**20
-        parse_limit = PARSE_TIMEOUT_S + PARSE_TIMEOUT_S_PER_MB * size_mb
-        parsed = False
-        while True:
-            done, status = os.waitpid(pid, os.WNOHANG)
-            if done:
-                break
-            now = time.monotonic()
-            if not parsed and select.select([parsed_r], [], [], 0)[0]:
-                parsed = bool(os.read(parsed_r, 1))
-            late = None
-            if not parsed and now - start > parse_limit:
-                late = f"OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged files)"
-            elif now > deadline:
-                late = f"OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s"
-            if late:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                raise ReadError(f"{corrupted}{late}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=str(p))
-            time.sleep(0.002)
-        if os.WIFSIGNALED(status):
-            try:
-                how = signal.Signals(os.WTERMSIG(status)).name
-            except ValueError:
-                how = f"signal {os.WTERMSIG(status)}"
-            if suspect:
-                raise ReadError(f"{corrupted}crashed ({how}) while reading it; expected a valid file", path=str(p))
-            raise ReadError(f"OCCT crashed ({how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}", path=str(p))
-        try:
-            with open(tmp, "rb") as fh:
-                kind, payload = pickle.load(fh)
-        except (OSError, EOFError, pickle.UnpicklingError):
-            raise ReadError(f"reading the file failed in a child process (exit {os.WEXITSTATUS(status)}); "
-                            f"expected {_FORMAT_LABEL[fmt]}", path=str(p)) from None
-    finally:
-        for fd_ in (parsed_r, parsed_w):
-            if fd_ >= 0:
-                os.close(fd_)
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-    if kind == "error":
-        message, epath, line = payload
-        raise ReadError(message, path=epath, line=line)
-    if kind == "limit":
-        raise LimitError(payload)
-    if kind == "bug":
-        raise RuntimeError(f"reading {p} failed in the child process: {payload}")
-    _freeze(payload)
-    if suspect:
-        warnings = list(payload.warnings) + [
-            "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
-        ]
-        return replace(payload, warnings=tuple(warnings))
-    return payload
-
-
 def _labelled_faces(faces: list[Face], final, before: _IndexedMap, labels: list[tuple[str | None, str | None]],
                     warnings: list[str]) -> list[Face]:
     """The faces with the file's face names and colours (``labels``, in the order of
@@ -986,14 +853,9 @@ def _model_fails(reader) -> list[str]:
 
 def _parsed() -> None:
     """In the forked child, tell the parent that OCCT's parser has returned."""
-    global _PARSED_FD
-    if _PARSED_FD >= 0:
-        try:
-            os.write(_PARSED_FD, b"p")
-            os.close(_PARSED_FD)
-        except OSError:
-            pass
-        _PARSED_FD = -1
+    from ..isolation import stage_done
+
+    stage_done()
 
 
 def _unit_from_mm(mm: float) -> str | None:
@@ -1290,7 +1152,9 @@ def _analyse(solid, src: str, warnings: list[str], tol: Tolerances, *, mass: Mas
     with _captured_messages():
         # not in parallel in a forked child: OCCT's thread pool, made before the fork,
         # has no threads there, and the mesher would wait for them forever
-        BRepMesh_IncrementalMesh(solid, deflection, False, ANGULAR_DEFLECTION_RAD, not _FORKED)
+        from ..isolation import in_fork
+
+        BRepMesh_IncrementalMesh(solid, deflection, False, ANGULAR_DEFLECTION_RAD, not in_fork())
 
     # per-face triangulations in part coordinates
     face_shapes = [TopoDS.Face(fmap.FindKey(i)) for i in range(1, nf + 1)]
