@@ -1360,9 +1360,9 @@ def _clip_names(names: list[str], n: int = 8) -> str:
 def _face_loops(face, edge_nodes, node_index, vertices: np.ndarray, deflection: float, emap) -> list[np.ndarray]:
     """The face's loops as (k, 3) polylines (outer wire first), from the mesh's edge polygons.
 
-    Each wire's edges are chained head to tail (the merged mesh vertices make the joints
-    exact), so a loop's direction follows its first edge; planar loops are re-oriented
-    later (outer counter-clockwise about the normal).
+    ``BRepTools_WireExplorer`` gives each wire's edges in order, head to tail (the merged
+    mesh vertices make the joints exact); planar loops are re-oriented later (outer
+    counter-clockwise about the normal).
     """
     ids_of: dict[int, np.ndarray] = {}
     for ei, _, ids in edge_nodes:
@@ -1406,35 +1406,21 @@ def _face_loops(face, edge_nodes, node_index, vertices: np.ndarray, deflection: 
 
 
 def _chain(chunks: list[np.ndarray]) -> np.ndarray:
-    """Join edge polylines head to tail into one closed polyline (closing point dropped)."""
+    """Join a wire's edge polylines into one closed polyline (closing point dropped).
+
+    ``chunks`` come in ``BRepTools_WireExplorer``'s order, each already in its edge's
+    direction in the wire (reversed edges reversed), so each starts where the last one
+    ended: the joints (and points repeated by degenerated edges) are dropped.
+    """
     chunks = [c for c in chunks if len(c)]
     if not chunks:
         return np.zeros((0, 3))
-
-    def close(a, b) -> float:
-        return float(np.linalg.norm(a - b))
-
-    if len(chunks) >= 2:
-        first, second = chunks[0], chunks[1]
-        ends = (second[0], second[-1])
-        if min(close(first[0], q) for q in ends) < min(close(first[-1], q) for q in ends):
-            chunks[0] = first[::-1]
-    out = [chunks[0]]
-    at = chunks[0][-1]
-    for c in chunks[1:]:
-        if close(c[-1], at) < close(c[0], at):
-            c = c[::-1]
-        if close(c[0], at) <= 1e-9 * (1.0 + float(np.abs(at).max())):
-            c = c[1:]
-        if len(c):
-            out.append(c)
-            at = c[-1]
-    pts = np.vstack(out)
-    # drop repeated consecutive points (degenerated edges) and the closing point
+    pts = np.vstack(chunks)
+    eps = 1e-9 * (1.0 + float(np.abs(pts).max()))
     keep = np.ones(len(pts), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > eps
     pts = pts[keep]
-    if len(pts) >= 2 and close(pts[0], pts[-1]) <= 1e-9 * (1.0 + float(np.abs(pts[0]).max())):
+    if len(pts) >= 2 and float(np.linalg.norm(pts[0] - pts[-1])) <= eps:
         pts = pts[:-1]
     return pts
 
