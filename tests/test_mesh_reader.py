@@ -645,3 +645,74 @@ def test_a_vertex_line_short_of_a_coordinate(tmp_path):
     with pytest.raises(ReadError, match=r"first-vertex-short\.obj: expected a Wavefront OBJ mesh with 3 coordinates per vertex "
                                         r"and 3 vertices per triangle, found vertices of shape \(8, 2\)"):
         read_part(path)
+
+
+# -- where trimesh's own routine does not do the job (named in readers/mesh.py) ---------------------
+
+
+def test_trimesh_fill_holes_leaves_a_pentagon_hole_open():
+    # a pentagonal prism without its bottom: trimesh fills holes of 3 or 4 edges only
+    ang = np.linspace(0, 2 * np.pi, 6)[:-1]
+    bot = np.column_stack([10 * np.cos(ang), 10 * np.sin(ang), np.zeros(5)])
+    V = np.vstack([bot, bot + [0, 0, 5]])
+    F = np.array([t for i in range(5) for t in ([i, (i + 1) % 5, 5 + (i + 1) % 5], [i, 5 + (i + 1) % 5, 5 + i])]
+                 + [[5, 6, 7], [5, 7, 8], [5, 8, 9]])
+    mesh = trimesh.Trimesh(V, F, process=False)
+    trimesh.repair.fill_holes(mesh)
+    assert not mesh.is_watertight
+    part = mesh_part(V, F)
+    assert part.volume == pytest.approx(prism_area(5, 10) * 5, rel=1e-12)
+    assert any("filled 1 hole(s) with 3 triangles" in w for w in part.warnings)
+
+
+def test_trimesh_components_split_at_a_non_manifold_edge():
+    from gripselect.readers.mesh import _components
+
+    a = trimesh.creation.box([10, 10, 10])
+    b = trimesh.creation.box([10, 10, 10])
+    b.apply_translation([10, 10, 0])  # shares one edge with a
+    both = trimesh.util.concatenate([a, b])
+    both.merge_vertices()
+    labels = trimesh.graph.connected_component_labels(both.face_adjacency, node_count=len(both.faces))
+    assert len(set(labels.tolist())) == 2  # trimesh: two bodies …
+    assert len(set(_components(np.asarray(both.faces), len(both.vertices)).tolist())) == 1  # … here one surface
+    with pytest.raises(ReadError, match=r"1 non-manifold edges .*cannot be repaired"):
+        of(both)
+
+
+def test_trimesh_facets_drift_on_a_fine_cylinder():
+    cyl = trimesh.creation.cylinder(radius=20, height=40, sections=2000)
+    side = np.flatnonzero(np.abs(cyl.face_normals[:, 2]) < 0.5)
+    assert max(len(f) for f in cyl.facets) == len(side)  # trimesh: the whole side is one "plane"
+    part = of(cyl)
+    assert kinds(part) == {"plane": 2, "cylinder": 1}
+
+
+def test_trimesh_outline_breaks_a_loop_pinched_at_a_vertex():
+    from gripselect.readers.mesh import _chain_loops, _edges
+
+    # two unit squares in z = 0 touching at (1, 1)
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 1, 0], [2, 2, 0], [1, 2, 0]], dtype=float)
+    F = np.array([[0, 1, 2], [0, 2, 3], [2, 4, 5], [2, 5, 6]])
+    path = trimesh.Trimesh(V, F, process=False).outline()
+    assert not all(e.closed for e in path.entities)  # trimesh: open pieces
+    e = _edges(F, len(V))
+    rows = np.flatnonzero(e.counts[e.eid] == 1)
+    loops = _chain_loops(e.directed[rows, 0], e.directed[rows, 1], V, (np.array([1.0, 0, 0]), np.array([0, 1.0, 0])))
+    assert sorted(sorted(lp) for lp, closed in loops if closed) == [[0, 1, 2, 3], [2, 4, 5, 6]]
+    assert all(closed for _, closed in loops)
+
+
+def test_trimesh_rounding_merge_leaves_a_crack_open():
+    # corners 0.0038 mm apart on either side of trimesh's 0.01 mm rounding grid line (0.005)
+    box = trimesh.creation.box([10, 20, 30])
+    box.apply_translation([5.0031, 10, 15])
+    tris = box.vertices[box.faces].reshape(-1, 3)
+    moved = np.flatnonzero(np.isclose(tris[:, 0], 0.0031))[::2]
+    tris[moved, 0] += 0.0038
+    rounded = trimesh.Trimesh(tris, np.arange(len(tris)).reshape(-1, 3), process=False)
+    rounded.merge_vertices(digits_vertex=2)
+    assert not rounded.is_watertight
+    part = mesh_part(tris, np.arange(len(tris)).reshape(-1, 3))
+    assert part.volume == pytest.approx(6000, rel=4e-4) and kinds(part) == {"plane": 6}  # x = 0 moved ≤ 0.0038 mm
+    assert any("merged" in w and "within 0.01 mm" in w for w in part.warnings)

@@ -536,27 +536,11 @@ def _edges(F: np.ndarray, nv: int) -> _Edges:
     return _Edges(directed, eid, counts, pa, pb)
 
 
-def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exactly equal rows of a (n, k) array: (index of each group's first row, in order of
-    first occurrence; (n,) group of every row).  A lexicographic sort, much faster than
-    ``np.unique(axis=0)`` on large arrays."""
-    n = len(a)
-    if n == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    order = np.lexsort(a.T[::-1])
-    s = a[order]
-    new = np.ones(n, dtype=bool)
-    new[1:] = np.any(s[1:] != s[:-1], axis=1)
-    group_sorted = np.cumsum(new) - 1
-    # the first occurrence of each group (lexsort is stable, so the first in sorted order)
-    first = order[new]
-    inverse = np.empty(n, dtype=np.int64)
-    inverse[order] = group_sorted
-    # renumber groups by first occurrence
-    rank = np.empty(len(first), dtype=np.int64)
-    by_first = np.argsort(first, kind="stable")
-    rank[by_first] = np.arange(len(first))
-    return first[by_first], rank[inverse]
+def _trimesh(V: np.ndarray, F: np.ndarray):
+    """A trimesh.Trimesh of exactly these vertices and triangles (no processing)."""
+    import trimesh
+
+    return trimesh.Trimesh(vertices=V, faces=F, process=False, validate=False)
 
 
 def _unique_pairs(p: np.ndarray) -> np.ndarray:
@@ -597,17 +581,20 @@ def _clean(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
     Returns (V, F, orig): orig[i] is the index in the input of the i-th kept triangle.
     """
     orig = np.arange(len(F))
-    V = V + 0.0  # -0.0 → 0.0, so that equal points compare equal
-    # exactly coincident vertices (STL stores every triangle's corners separately)
-    first, inverse = _unique_rows(V)  # numbered by first occurrence: vertex order is kept
-    V = V[first]
-    F = inverse[F]
+    # coincident vertices (STL stores every triangle's corners separately): trimesh's
+    # merge_vertices (equal to 1e-8 mm, numbered by first occurrence, unused ones dropped)
+    mesh = _trimesh(V + 0.0, F)  # -0.0 → 0.0
+    mesh.merge_vertices()
+    V, F = np.array(mesh.vertices, dtype=float), np.array(mesh.faces, dtype=np.int64)
 
     F, orig = _drop_bad_triangles(V, F, orig, tol, source, warns)
 
-    e = _edges(F, len(V))
-    if not e.watertight:
-        # vertices closer than linear_mm are the same point: close cracks
+    if not _trimesh(V, F).is_watertight:
+        # vertices closer than linear_mm are the same point: close cracks.  Not trimesh's
+        # merge_vertices(digits_vertex=…): it rounds to a grid, and two points 0.004 mm
+        # apart on either side of a grid line stay apart
+        # (test_mesh_reader.py::test_trimesh_rounding_merge_leaves_a_crack_open)
+        e = _edges(F, len(V))
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import cKDTree
@@ -644,13 +631,10 @@ def _drop_bad_triangles(V, F, orig, tol: Tolerances, source: str, warns: list[st
         F, orig = F[~repeated], orig[~repeated]
     if len(F) == 0:
         return F, orig
-    key = np.sort(F, axis=1)
-    first, _ = _unique_rows(key)
-    if len(first) < len(F):
-        keep = np.zeros(len(F), dtype=bool)
-        keep[first] = True
+    keep = _trimesh(V, F).unique_faces()  # the first of each set of duplicates
+    if not keep.all():
         if not quiet:
-            warns.append(f"{source}: removed {int(len(F) - len(first))} duplicate triangles")
+            warns.append(f"{source}: removed {int(len(F) - keep.sum())} duplicate triangles")
         F, orig = F[keep], orig[keep]
     _, _, height, _ = _triangle_geometry(V, F)
     zero = height <= tol.linear_mm * DEGENERATE_HEIGHT_FRACTION
@@ -680,7 +664,13 @@ class _Piece:
 
 
 def _components(F: np.ndarray, nv: int, e: _Edges | None = None) -> np.ndarray:
-    """(m,) label of each triangle's edge-connected component (non-manifold edges connect too)."""
+    """(m,) label of each triangle's edge-connected component (non-manifold edges connect too).
+
+    Hand-written: trimesh's components (``graph.connected_component_labels`` of
+    ``face_adjacency``, ``split``) join triangles only across edges shared by exactly
+    two, so two boxes sharing an edge would be two bodies rather than one non-manifold
+    surface (test_mesh_reader.py::test_trimesh_components_split_at_a_non_manifold_edge).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -770,34 +760,39 @@ def _body_list(bodies: list[_Piece], limit: int = 10) -> str:
 
 
 def _close(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: list[str]):
-    """Make the mesh closed, consistently wound and outward; ReadError when impossible."""
-    e = _edges(F, len(V))
-    if not e.watertight:
+    """Make the mesh closed, consistently wound and outward; ReadError when impossible.
+
+    trimesh checks it (``is_watertight``, ``is_winding_consistent``), re-orients it
+    (``repair.fix_winding``) and gives its volume; the holes are filled by
+    :func:`_fill_holes`.
+    """
+    import trimesh
+
+    mesh = _trimesh(V, F)
+    if not mesh.is_watertight:
+        e = _edges(F, len(V))
         if np.any(e.counts > 2):
             raise ReadError(_not_closed_message(V, e, "it has non-manifold edges, which cannot be repaired"), path=source)
         V, F, holes, added = _fill_holes(V, F, e, tol, source)
-        e = _edges(F, len(V))
-        if not e.watertight:
-            raise ReadError(_not_closed_message(V, e, "filling its holes did not close it"), path=source)
+        mesh = _trimesh(V, F)
+        if not mesh.is_watertight:
+            raise ReadError(_not_closed_message(V, _edges(F, len(V)), "filling its holes did not close it"), path=source)
         warns.append(f"{source}: the surface was open; filled {holes} hole(s) with {added} triangles")
-    if not e.consistent:
-        import trimesh
-
-        mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
+    if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
-        F2 = np.asarray(mesh.faces, dtype=np.int64)
+        F2 = np.array(mesh.faces, dtype=np.int64)
         flipped = int(np.count_nonzero(np.any(F2 != F, axis=1)))
         F = F2
-        e = _edges(F, len(V))
-        if not e.consistent:
+        mesh = _trimesh(V, F)
+        if not mesh.is_winding_consistent:
             raise ReadError(
                 "expected an orientable closed surface, found triangles whose winding cannot be made "
                 "consistent (a one-sided or self-overlapping surface)",
                 path=source,
             )
         warns.append(f"{source}: re-oriented {flipped} triangles whose winding disagreed with their neighbours")
-    lab = _components(F, len(V), e)
-    vol = float(_signed_volume(V, F).sum())
+    lab = _components(F, len(V))
+    vol = float(mesh.volume)
     size = float(np.max(V.max(axis=0) - V.min(axis=0))) if len(V) else 0.0
     tiny = tol.linear_mm * max(size, tol.linear_mm) ** 2 * 1e-6
     if not math.isfinite(vol) or abs(vol) <= tiny:
@@ -829,7 +824,12 @@ def _not_closed_message(V: np.ndarray, e: _Edges, why: str) -> str:
 
 
 def _fill_holes(V: np.ndarray, F: np.ndarray, e: _Edges, tol: Tolerances, source: str):
-    """Close flat holes with a constrained Delaunay triangulation of each boundary loop."""
+    """Close flat holes with a constrained Delaunay triangulation of each boundary loop.
+
+    Hand-written: ``trimesh.repair.fill_holes`` fills only holes of three or four edges,
+    and leaves a flat pentagonal hole open
+    (test_mesh_reader.py::test_trimesh_fill_holes_leaves_a_pentagon_hole_open).
+    """
     import shapely
     from shapely.geometry import Polygon
 
@@ -885,6 +885,10 @@ def _fill_holes(V: np.ndarray, F: np.ndarray, e: _Edges, tol: Tolerances, source
 
 def _chain_loops(starts: np.ndarray, ends: np.ndarray, V: np.ndarray, basis):
     """Chain directed edges (start → end) into loops of vertex indices.
+
+    Hand-written: ``trimesh.Trimesh.outline`` breaks a region's boundary pinched at a
+    vertex into open pieces
+    (test_mesh_reader.py::test_trimesh_outline_breaks_a_loop_pinched_at_a_vertex).
 
     At a vertex with several unused outgoing edges, when ``basis`` (u, v) of a plane is
     given, take the one that turns most to the left (the smallest clockwise angle from
@@ -949,6 +953,14 @@ class _Segmentation:
 
 
 def _segment(V: np.ndarray, F: np.ndarray, tol: Tolerances) -> _Segmentation:
+    """The regions (see the module's docstring).
+
+    Hand-written: ``trimesh.Trimesh.facets`` groups coplanar neighbours by the angle
+    between each pair only, so on a finely tessellated cylinder (2000 sections) it makes
+    the whole side one "planar" facet; here a triangle must also lie within the
+    tolerances of its region's plane
+    (test_mesh_reader.py::test_trimesh_facets_drift_on_a_fine_cylinder).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
