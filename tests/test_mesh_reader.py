@@ -675,7 +675,7 @@ def test_trimesh_components_split_at_a_non_manifold_edge():
     both.merge_vertices()
     labels = trimesh.graph.connected_component_labels(both.face_adjacency, node_count=len(both.faces))
     assert len(set(labels.tolist())) == 2  # trimesh: two bodies …
-    assert len(set(_components(np.asarray(both.faces), len(both.vertices)).tolist())) == 1  # … here one surface
+    assert len(set(_components(np.asarray(both.vertices), np.asarray(both.faces)).tolist())) == 1  # … here one surface
     with pytest.raises(ReadError, match=r"1 non-manifold edges .*cannot be repaired"):
         of(both)
 
@@ -696,7 +696,7 @@ def test_trimesh_outline_breaks_a_loop_pinched_at_a_vertex():
     F = np.array([[0, 1, 2], [0, 2, 3], [2, 4, 5], [2, 5, 6]])
     path = trimesh.Trimesh(V, F, process=False).outline()
     assert not all(e.closed for e in path.entities)  # trimesh: open pieces
-    e = _edges(F, len(V))
+    e = _edges(V, F)
     rows = np.flatnonzero(e.counts[e.eid] == 1)
     loops = _chain_loops(e.directed[rows, 0], e.directed[rows, 1], V, (np.array([1.0, 0, 0]), np.array([0, 1.0, 0])))
     assert sorted(sorted(lp) for lp, closed in loops if closed) == [[0, 1, 2, 3], [2, 4, 5, 6]]

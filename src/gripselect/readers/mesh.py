@@ -56,14 +56,18 @@ Regions are named ``r1…rn`` by their lowest triangle index, so names are
 deterministic for a given file.
 
 The mesh must be closed to have a volume.  Cleaning and repair, each with a warning:
-exactly coincident vertices are merged (silently); triangles with a repeated vertex,
-zero-area triangles (height below ``DEGENERATE_HEIGHT_FRACTION × linear_mm``) and
-duplicate triangles are removed — except zero-area "slivers" that close T-junctions,
+coincident vertices are merged (silently, trimesh's ``merge_vertices``); triangles with a
+repeated vertex, zero-area triangles (trimesh's ``nondegenerate_faces`` at a height of
+``DEGENERATE_HEIGHT_FRACTION × linear_mm``) and duplicate triangles (``unique_faces``) are
+removed — except zero-area "slivers" that close T-junctions,
 which are kept (and folded into a neighbouring region) because removing them would open
 the surface; vertices closer than ``linear_mm`` are merged when the surface is open;
 flat holes are closed by a constrained Delaunay triangulation (a bent four-edge hole by
-two triangles across its shorter diagonal); inconsistent winding is
-re-oriented; an inside-out mesh is flipped.  What cannot be repaired (a non-flat hole,
+two triangles across its shorter diagonal); inconsistent winding is re-oriented
+(``repair.fix_winding``); an inside-out mesh is flipped.  Watertightness, winding,
+volumes, areas, normals and the edge tables are trimesh's; the routines written here
+(crack closing, hole filling, components, boundary chaining, segmentation) each name in
+their docstring the test where trimesh's own routine fails.  What cannot be repaired (a non-flat hole,
 non-manifold edges, no volume) is a :class:`ReadError` that says how many open and
 non-manifold edges there are and where.  NaN or infinite coordinates are an error.
 
@@ -492,9 +496,16 @@ def _check_range(V: np.ndarray, source: str) -> None:
 # -- edge table -----------------------------------------------------------------------------
 
 
+def _trimesh(V: np.ndarray, F: np.ndarray):
+    """A trimesh.Trimesh of exactly these vertices and triangles (no processing)."""
+    import trimesh
+
+    return trimesh.Trimesh(vertices=V, faces=F, process=False, validate=False)
+
+
 @dataclass
 class _Edges:
-    """Undirected edges of a triangle list.
+    """Undirected edges of a triangle list, from trimesh's edge tables.
 
     directed : (3m, 2) the directed edge of slot k of face f at row 3f+k: (F[f,k], F[f,k+1]).
     eid : (3m,) undirected edge id of each directed edge.  counts : (E,) uses per edge.
@@ -511,65 +522,25 @@ class _Edges:
     def bad(self) -> int:
         return int(np.count_nonzero(self.counts != 2))
 
-    @property
-    def watertight(self) -> bool:
-        return bool(np.all(self.counts == 2))
 
-    @property
-    def consistent(self) -> bool:
-        """Every manifold edge is used once in each direction."""
-        return bool(np.all(self.directed[self.pa, 0] == self.directed[self.pb, 1]))
+def _edges(V: np.ndarray, F: np.ndarray) -> _Edges:
+    from trimesh.grouping import group_rows
 
-
-def _edges(F: np.ndarray, nv: int) -> _Edges:
-    directed = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    lo = np.minimum(directed[:, 0], directed[:, 1])
-    hi = np.maximum(directed[:, 0], directed[:, 1])
-    key = lo * np.int64(max(nv, 1)) + hi
-    _, eid, counts = np.unique(key, return_inverse=True, return_counts=True)
-    eid = eid.reshape(-1)
-    order = np.argsort(eid, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    two = np.flatnonzero(counts == 2)
-    pa = order[starts[two]]
-    pb = order[starts[two] + 1]
-    return _Edges(directed, eid, counts, pa, pb)
+    mesh = _trimesh(V, F)
+    eid = np.asarray(mesh.edges_unique_inverse, dtype=np.int64)
+    pairs = group_rows(mesh.edges_sorted, require_count=2).reshape(-1, 2)
+    return _Edges(np.asarray(mesh.edges), eid, np.bincount(eid, minlength=len(mesh.edges_unique)), pairs[:, 0], pairs[:, 1])
 
 
-def _trimesh(V: np.ndarray, F: np.ndarray):
-    """A trimesh.Trimesh of exactly these vertices and triangles (no processing)."""
-    import trimesh
-
-    return trimesh.Trimesh(vertices=V, faces=F, process=False, validate=False)
+def _zero_area(mesh, tol: Tolerances) -> np.ndarray:
+    """(m,) bool: triangles of zero area, trimesh's ``nondegenerate_faces`` negated at a
+    height of ``DEGENERATE_HEIGHT_FRACTION × linear_mm``."""
+    return ~mesh.nondegenerate_faces(height=tol.linear_mm * DEGENERATE_HEIGHT_FRACTION)
 
 
 def _unique_pairs(p: np.ndarray) -> np.ndarray:
     """The distinct rows of an (n, 2) int array, sorted."""
-    if len(p) == 0:
-        return p.reshape(0, 2)
-    lo = p[:, 0].astype(np.int64)
-    hi = p[:, 1].astype(np.int64)
-    base = int(max(lo.max(), hi.max())) + 1
-    key = np.unique(lo * base + hi)
-    return np.column_stack([key // base, key % base])
-
-
-def _signed_volume(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m,) signed volume of the tetrahedron (origin, triangle): sums to the enclosed volume."""
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-
-
-def _triangle_geometry(V: np.ndarray, F: np.ndarray):
-    """(2·area (m,), unit normals (m, 3) (zero where degenerate), heights (m,), longest edge (m,))."""
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    cr = np.cross(b - a, c - a)
-    dbl = np.linalg.norm(cr, axis=1)
-    lmax = np.max(np.stack([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1), np.linalg.norm(a - c, axis=1)]), axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        normals = np.where(dbl[:, None] > 0, cr / np.where(dbl > 0, dbl, 1.0)[:, None], 0.0)
-        height = np.where(lmax > 0, dbl / np.where(lmax > 0, lmax, 1.0), 0.0)
-    return dbl, normals, height, lmax
+    return np.unique(np.asarray(p, dtype=np.int64).reshape(-1, 2), axis=0)
 
 
 # -- cleaning -------------------------------------------------------------------------------
@@ -594,7 +565,7 @@ def _clean(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
         # merge_vertices(digits_vertex=…): it rounds to a grid, and two points 0.004 mm
         # apart on either side of a grid line stay apart
         # (test_mesh_reader.py::test_trimesh_rounding_merge_leaves_a_crack_open)
-        e = _edges(F, len(V))
+        e = _edges(V, F)
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import cKDTree
@@ -607,7 +578,7 @@ def _clean(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
             np.minimum.at(rep, lab, np.arange(len(V)))
             F2 = rep[lab][F]
             F2, orig2 = _drop_bad_triangles(V, F2, orig, tol, source, [], quiet=True)
-            if len(F2) and _edges(F2, len(V)).bad < e.bad:
+            if len(F2) and _edges(V, F2).bad < e.bad:
                 merged = len(V) - len(np.unique(rep[lab]))
                 warns.append(
                     f"{source}: merged {merged} vertices lying within {tol.linear_mm:g} mm of another "
@@ -636,11 +607,10 @@ def _drop_bad_triangles(V, F, orig, tol: Tolerances, source: str, warns: list[st
         if not quiet:
             warns.append(f"{source}: removed {int(len(F) - keep.sum())} duplicate triangles")
         F, orig = F[keep], orig[keep]
-    _, _, height, _ = _triangle_geometry(V, F)
-    zero = height <= tol.linear_mm * DEGENERATE_HEIGHT_FRACTION
+    zero = _zero_area(_trimesh(V, F), tol)
     if zero.any() and not zero.all():
-        before = _edges(F, len(V)).bad
-        after = _edges(F[~zero], len(V)).bad
+        before = _edges(V, F).bad
+        after = _edges(V, F[~zero]).bad
         if after <= before:
             if not quiet:
                 warns.append(f"{source}: removed {int(zero.sum())} zero-area triangles")
@@ -663,7 +633,7 @@ class _Piece:
     cavities: list = None  # type: ignore[assignment]
 
 
-def _components(F: np.ndarray, nv: int, e: _Edges | None = None) -> np.ndarray:
+def _components(V: np.ndarray, F: np.ndarray, e: _Edges | None = None) -> np.ndarray:
     """(m,) label of each triangle's edge-connected component (non-manifold edges connect too).
 
     Hand-written: trimesh's components (``graph.connected_component_labels`` of
@@ -675,30 +645,26 @@ def _components(F: np.ndarray, nv: int, e: _Edges | None = None) -> np.ndarray:
     from scipy.sparse.csgraph import connected_components
 
     m = len(F)
-    e = e or _edges(F, nv)
+    e = e or _edges(V, F)
     ne = len(e.counts)
     rows = np.repeat(np.arange(m), 3)
     cols = m + e.eid
     g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(m + ne, m + ne))
     _, lab = connected_components(g, directed=False)
-    lab = lab[:m]
-    # renumber by first triangle
-    _, first, inv = np.unique(lab, return_index=True, return_inverse=True)
-    rank = np.empty(len(first), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    return rank[inv.reshape(-1)]
+    return _relabel(lab[:m])  # numbered by first triangle
 
 
 def _pieces(V: np.ndarray, F: np.ndarray, orig: np.ndarray) -> list[_Piece]:
-    e = _edges(F, len(V))
-    lab = _components(F, len(V), e)
+    e = _edges(V, F)
+    lab = _components(V, F, e)
     n = int(lab.max()) + 1
     badedge = e.counts[e.eid] != 2  # per directed edge
     open_ = np.zeros(n, dtype=bool)
     np.logical_or.at(open_, np.repeat(lab, 3), badedge)
-    vol = np.bincount(lab, _signed_volume(V, F), minlength=n)
-    dbl, _, _, _ = _triangle_geometry(V, F)
-    area = np.bincount(lab, dbl / 2, minlength=n)
+    mesh = _trimesh(V, F)
+    # signed volume per piece: trimesh's per-triangle volume integrand (its mass_properties)
+    vol = np.bincount(lab, np.einsum("ij,ij->i", mesh.triangles[:, 0], mesh.triangles_cross) / 6.0, minlength=n)
+    area = np.bincount(lab, mesh.area_faces, minlength=n)
     order = np.argsort(lab, kind="stable")
     splits = np.searchsorted(lab[order], np.arange(n + 1))
     out = []
@@ -770,13 +736,13 @@ def _close(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
 
     mesh = _trimesh(V, F)
     if not mesh.is_watertight:
-        e = _edges(F, len(V))
+        e = _edges(V, F)
         if np.any(e.counts > 2):
             raise ReadError(_not_closed_message(V, e, "it has non-manifold edges, which cannot be repaired"), path=source)
         V, F, holes, added = _fill_holes(V, F, e, tol, source)
         mesh = _trimesh(V, F)
         if not mesh.is_watertight:
-            raise ReadError(_not_closed_message(V, _edges(F, len(V)), "filling its holes did not close it"), path=source)
+            raise ReadError(_not_closed_message(V, _edges(V, F), "filling its holes did not close it"), path=source)
         warns.append(f"{source}: the surface was open; filled {holes} hole(s) with {added} triangles")
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
@@ -791,7 +757,7 @@ def _close(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
                 path=source,
             )
         warns.append(f"{source}: re-oriented {flipped} triangles whose winding disagreed with their neighbours")
-    lab = _components(F, len(V))
+    lab = _components(V, F)
     vol = float(mesh.volume)
     size = float(np.max(V.max(axis=0) - V.min(axis=0))) if len(V) else 0.0
     tiny = tol.linear_mm * max(size, tol.linear_mm) ** 2 * 1e-6
@@ -965,12 +931,13 @@ def _segment(V: np.ndarray, F: np.ndarray, tol: Tolerances) -> _Segmentation:
     from scipy.sparse.csgraph import connected_components
 
     m = len(F)
-    e = _edges(F, len(V))
+    e = _edges(V, F)
     fa, fb = e.pa // 3, e.pb // 3
     sa, sb = e.pa % 3, e.pb % 3
-    dbl, N, height, _ = _triangle_geometry(V, F)
-    A = dbl / 2
-    degen = height <= tol.linear_mm * DEGENERATE_HEIGHT_FRACTION
+    mesh = _trimesh(V, F)
+    A = np.array(mesh.area_faces)
+    N = np.array(mesh.face_normals)  # zero where degenerate
+    degen = _zero_area(mesh, tol)
     cos_ang = math.cos(math.radians(tol.angular_deg))
     lin = tol.linear_mm
     tri = V[F]  # (m, 3, 3)
@@ -1173,7 +1140,7 @@ def _segment(V: np.ndarray, F: np.ndarray, tol: Tolerances) -> _Segmentation:
         kinds=kinds_f,
         cylinders=fits_f,
         normals=N,
-        dbl=dbl,
+        dbl=2 * A,
         degenerate=degen,
         adjacency=(fa, fb, sa, sb),
     )
@@ -1359,7 +1326,7 @@ class _CylContext:
         if np.max(np.abs(self.N[tg] @ axis)) > (self.sin_loose if loose else self.sin_ang):
             return None
         vid = np.unique(self.F[t].reshape(-1))
-        u, v = _basis(axis)
+        u, v = plane_basis(axis)
         P = self.V[vid]
         x, y = P @ u, P @ v
         M = np.column_stack([2 * x, 2 * y, np.ones(len(x))])
@@ -1488,16 +1455,6 @@ def _merge_cylinders(fits: dict, cyl_of_region: np.ndarray, rpairs: np.ndarray, 
         cyl_of_region[cyl_of_region == b] = a
         alias[b] = a
         del fits[b]
-
-
-def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A quick orthonormal basis (u, v) of the plane perpendicular to a unit axis."""
-    seed = np.zeros(3)
-    seed[int(np.argmin(np.abs(axis)))] = 1.0
-    u = seed - axis * float(seed @ axis)
-    u /= math.sqrt(float(u @ u))
-    v = np.array([axis[1] * u[2] - axis[2] * u[1], axis[2] * u[0] - axis[0] * u[2], axis[0] * u[1] - axis[1] * u[0]])
-    return u, v
 
 
 def _canonical(axis: np.ndarray) -> np.ndarray:
