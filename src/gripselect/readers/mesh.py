@@ -245,13 +245,9 @@ def read_mesh(
         chosen = bodies[solid - 1]
     read_seconds = time.perf_counter() - t0
     # the body's triangles are clean already: only drop the other bodies' vertices
-    F = faces[chosen.faces]
-    used = np.unique(F)
-    remap = np.full(len(vertices), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
+    body = _unreferenced_removed(vertices, faces[chosen.faces])
     part = _part_from_clean_mesh(
-        vertices[used],
-        remap[F],
+        *body,
         name=p.stem,
         source=source,
         format=fmt,
@@ -585,11 +581,14 @@ def _clean(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
                     f"to close cracks ({len(F) - len(F2)} triangles collapsed)"
                 )
                 F, orig = F2, orig2
-    # unreferenced vertices
-    used = np.unique(F)
-    remap = np.full(len(V), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return V[used], remap[F], orig
+    return (*_unreferenced_removed(V, F), orig)
+
+
+def _unreferenced_removed(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(V, F) without the vertices no triangle uses (trimesh's, vertex order kept)."""
+    mesh = _trimesh(V, F)
+    mesh.remove_unreferenced_vertices()
+    return np.array(mesh.vertices, dtype=float), np.array(mesh.faces, dtype=np.int64)
 
 
 def _drop_bad_triangles(V, F, orig, tol: Tolerances, source: str, warns: list[str], quiet: bool = False):
