@@ -2,6 +2,16 @@
 
 :func:`read_part` picks the reader from the file's suffix.  The flat-file reader is
 pure Python; the CAD reader loads OCP and the mesh reader loads trimesh only when used.
+
+One module per concern (docs/readers.md walks through them):
+
+- :mod:`.flatfile` — the AMRF flat file (docs/flat-file.md);
+- :mod:`.step` — STEP, IGES and BREP through OCCT: reading, the solid, its faces, loops
+  and mesh; with :mod:`.sniff` (the checks a file passes before OCCT sees it) and
+  :mod:`.stepmeta` (XCAF: product name, face names and colours);
+- :mod:`.mesh` — STL, OBJ, PLY, OFF, glTF and 3MF through trimesh, segmented into regions;
+- :mod:`gripselect.isolation` — the child processes and deadlines that keep an OCCT crash
+  or hang from taking gripselect down (also used by ``batch``).
 """
 
 from __future__ import annotations
