@@ -184,6 +184,25 @@ def test_expose_color_errors(block, tmp_path):
     assert r.exit_code == 2 and "its file gives its faces no colours" in r.output
 
 
+def test_setup_file_exposes_by_color(block, tmp_path):
+    # a cell file lists colours among its exposed entities, as --expose-color does
+    cell = tmp_path / "cell.toml"
+    cell.write_text('vise = "cdws-vise"\n[part]\nrest_on = "-z"\nexpose = ["#0000FF", "f6"]\n')
+    r = _plan(block, "--setup", cell, "--json")
+    assert r.exit_code in (0, 1), r.output
+    by_setup = json.loads(r.stdout)
+    r2 = _plan(block, "--vise", "cdws-vise", "--rest-on", "-z", "--expose-color", "#0000ff", "--expose", "f6", "--json")
+    by_options = json.loads(r2.stdout)
+    failures = [[f["code"] for f in c["clamp"]["failures"]] for c in by_setup["candidates"]]
+    assert failures == [[f["code"] for f in c["clamp"]["failures"]] for c in by_options["candidates"]]
+    assert "exposed_face" in failures[0]  # f1 & f2: f1 is blue
+    assert by_setup["selection"]["clamp"] == by_options["selection"]["clamp"]
+    # a colour no face has is an error naming the colours there are
+    cell.write_text('vise = "cdws-vise"\n[part]\nrest_on = "-z"\nexpose = ["#123456"]\n')
+    r = _plan(block, "--setup", cell)
+    assert r.exit_code == 2 and "has no face of colour #123456; its faces' colours are" in r.output
+
+
 def _plain_faces(path: Path):
     """(area, centroid) of each face of the file's solid in a plain STEPControl_Reader's
     MapShapes order: gripselect's order before it read through XCAF."""
