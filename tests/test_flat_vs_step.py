@@ -39,6 +39,11 @@ def _write_step(shape, path):
 
 
 def _prism_step(profile, depth, holes, path):
+    """The same solid as flatgen.prism, as STEP."""
+    return _write_step(_prism_shape(profile, depth, holes), path)
+
+
+def _prism_shape(profile, depth, holes):
     """The same solid as flatgen.prism: profile in (x, z) extruded along +y, holes along y."""
     poly = BRepBuilderAPI_MakePolygon()
     for x, z in profile:
@@ -48,7 +53,7 @@ def _prism_step(profile, depth, holes, path):
     for cx, cz, r in holes:
         cyl = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(cx, -1, cz), gp_Dir(0, 1, 0)), r, depth + 2).Shape()
         solid = BRepAlgoAPI_Cut(solid, cyl).Shape()
-    return _write_step(solid, path)
+    return solid
 
 
 PARTS = {
@@ -86,3 +91,83 @@ def test_flat_and_step_give_the_same_candidates(tmp_path, name):
     if name == "hex-bar":
         # three pairs of flats 24 mm apart, the ends 40 mm apart
         assert sorted(w for k, w, _, _ in sigs["flat"] if k == "planar") == [24.0, 24.0, 24.0, 40.0]
+
+
+# -- flat files dumped from OCCT's own b-rep --------------------------------------------------------
+# brep2flat writes each wire's edges in TopExp_Explorer's order with OCCT's seams, as a
+# naive exporter does: the eight kinds of part of the issue (blocks, an L-bracket, a hex
+# bar, a wedge, a pipe clamp, a shaft) and more read, and plan as their STEP files do.
+
+
+def _fillet_vertical_edges(shape, radius):
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.BRepFilletAPI import BRepFilletAPI_MakeFillet
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    fillet = BRepFilletAPI_MakeFillet(shape)
+    e = TopExp_Explorer(shape, TopAbs_EDGE)
+    while e.More():
+        edge = TopoDS.Edge(e.Current())
+        if abs(BRepAdaptor_Curve(edge).Line().Direction().Z()) > 0.99:
+            fillet.Add(radius, edge)
+        e.Next()
+    return fillet.Shape()
+
+
+def _brep_parts():
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeWedge
+
+    def cylinder(x, y, z, r, h):
+        return BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(x, y, z), gp_Dir(0, 0, 1)), r, h).Shape()
+
+    return {
+        "block": lambda: BRepPrimAPI_MakeBox(40.0, 30.0, 20.0).Shape(),
+        "long-block": lambda: BRepPrimAPI_MakeBox(120.0, 25.0, 25.0).Shape(),
+        "l-bracket": lambda: _prism_shape([(0, 0), (60, 0), (60, 8), (8, 8), (8, 40), (0, 40)], 30.0, [(34.0, 4.0, 3.0)]),
+        "hex-bar": lambda: _prism_shape(HEX, 40.0, [(0.0, 0.0, 6.0)]),
+        "wedge": lambda: BRepPrimAPI_MakeWedge(50.0, 30.0, 20.0, 10.0).Shape(),
+        "pipe-clamp": lambda: _prism_shape(CLAMP, 20.0, CLAMP_HOLES),
+        "shaft": lambda: cylinder(0, 0, 0, 10.0, 50.0),
+        "stepped-shaft": lambda: BRepAlgoAPI_Fuse(cylinder(0, 0, 0, 15.0, 20.0), cylinder(0, 0, 20, 8.0, 30.0)).Shape(),
+        "filleted-block": lambda: _fillet_vertical_edges(BRepPrimAPI_MakeBox(60.0, 40.0, 20.0).Shape(), 5.0),
+        "blind-hole": lambda: BRepAlgoAPI_Cut(BRepPrimAPI_MakeBox(40.0, 40.0, 20.0).Shape(), cylinder(20, 20, 8, 6.0, 20.0)).Shape(),
+    }
+
+
+def _has_seam(text: str) -> bool:
+    loops = text.split("/LOOPS")[1].split("/END_LOOPS")[0]
+    for rec in loops.split(" .")[:-1]:
+        edges = [use.split()[0] for use in rec.split(";")[1].split(",")]
+        if len(set(edges)) < len(edges):
+            return True
+    return False
+
+
+BREP_PARTS = ["block", "long-block", "l-bracket", "hex-bar", "wedge", "pipe-clamp", "shaft", "stepped-shaft",
+              "filleted-block", "blind-hole"]
+
+
+@pytest.mark.parametrize("name", BREP_PARTS)
+def test_flat_dumped_from_brep_plans_as_its_step(tmp_path, name):
+    from brep2flat import flat_from_shape
+
+    shape = _brep_parts()[name]()
+    text = flat_from_shape(shape, name)
+    # OCCT's seams: an edge listed twice in one loop, once each way
+    assert _has_seam(text) == (name in ("shaft", "hex-bar", "l-bracket", "pipe-clamp", "stepped-shaft", "blind-hole"))
+    flat = tmp_path / f"{name}.flat"
+    flat.write_text(text)
+    shuffled = tmp_path / f"{name}-shuffled.flat"
+    shuffled.write_text(flat_from_shape(shape, name, shuffle=3))
+    parts = {"flat": read_part(flat, units="mm"), "step": read_part(_write_step(shape, tmp_path / f"{name}.step"))}
+    same = read_part(shuffled, units="mm")
+    assert [(f.kind, round(f.area, 6)) for f in same.faces] == [(f.kind, round(f.area, 6)) for f in parts["flat"].faces]
+    assert same.volume == pytest.approx(parts["flat"].volume, rel=1e-12)
+    assert parts["flat"].volume == pytest.approx(parts["step"].volume, rel=2e-3)
+    assert [f.kind for f in parts["flat"].faces] == [f.kind for f in parts["step"].faces]  # the same faces, in order
+    sigs = {fmt: sorted(signature(c) for c in plan(p, gripper=GRIPPER, rest_on="-z").candidates) for fmt, p in parts.items()}
+    assert sigs["flat"], name
+    assert sigs["flat"] == sigs["step"]
