@@ -757,7 +757,8 @@ def _close(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
             )
         warns.append(f"{source}: re-oriented {flipped} triangles whose winding disagreed with their neighbours")
     lab = _components(V, F)
-    vol = float(mesh.volume)
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by a zero volume for the centre
+        vol = float(mesh.volume)
     size = float(np.max(V.max(axis=0) - V.min(axis=0))) if len(V) else 0.0
     tiny = tol.linear_mm * max(size, tol.linear_mm) ** 2 * 1e-6
     if not math.isfinite(vol) or abs(vol) <= tiny:
