@@ -203,6 +203,19 @@ def test_setup_file_exposes_by_color(block, tmp_path):
     assert r.exit_code == 2 and "has no face of colour #123456; its faces' colours are" in r.output
 
 
+def test_inspect_lists_the_file_s_colors_and_face_names(block):
+    r = runner.invoke(app, ["inspect", str(block)], env={"COLUMNS": "120"})
+    assert r.exit_code == 0, r.output
+    assert "Clamp block (step, mm)" in r.stdout
+    lines = [ln.strip() for ln in r.stdout.splitlines()]
+    assert "face colours (--expose-color):" in lines
+    assert {"#0000fe f2", "#0000ff f1", "#00ff00 f6", "#d02711 f3, f4, f5"} <= set(lines)
+    assert "named faces: f2 keep-free, f6 datum-A" in lines
+    cube = Path(__file__).parents[1] / "src" / "gripselect" / "examples" / "cube.flat"
+    plain = runner.invoke(app, ["inspect", str(cube)])
+    assert plain.exit_code == 0 and "colours" not in plain.stdout and "named faces" not in plain.stdout
+
+
 def _plain_faces(path: Path):
     """(area, centroid) of each face of the file's solid in a plain STEPControl_Reader's
     MapShapes order: gripselect's order before it read through XCAF."""

@@ -140,7 +140,7 @@ def inspect_table(part) -> Table:
     t = Table(title=f"{part.name} ({part.format}, {part.units})", box=box.SIMPLE_HEAVY, show_lines=True)
     t.add_column("OPERATION", style="bold")
     t.add_column("result")
-    t.add_row("PARSER", _counts_line(dict(part.counts)))
+    t.add_row("PARSER", "\n".join([_counts_line(dict(part.counts)), *_file_labels(part)]))
     lc = part.label_counts
     lines = [f"{sum(lc.values())} planar faces"] + [f"{lc[k]} {k}" for k in ("x-y", "y-z", "z-x", "oblique")]
     lines.append("faces by surface: " + ", ".join(f"{v} {k}" for k, v in part.surface_type_counts.items()))
@@ -150,6 +150,23 @@ def inspect_table(part) -> Table:
     lines.append("size " + " × ".join(f"{h - l:.4g}" for l, h in zip(lo, hi)) + " mm")
     t.add_row("FACER", "\n".join(lines))
     return t
+
+
+def _file_labels(part, most: int = 6) -> list[str]:
+    """The face colours and face names the file gives (STEP), for ``inspect``: what
+    ``--expose-color`` can name."""
+    def faces(names):
+        return ", ".join(names) if len(names) <= most else ", ".join(names[:most]) + f", … ({len(names)} faces)"
+
+    out = []
+    colors = sorted((k, v) for k, v in part.entities.items() if k.startswith("#"))
+    if colors:
+        out.append("face colours (--expose-color):")
+        out += [f"  {c} {faces(list(v))}" for c, v in colors]
+    named = [f"{f.name} {f.cad_name}" for f in part.faces if f.cad_name]
+    if named:
+        out.append("named faces: " + faces(named))
+    return out
 
 
 def print_inspect(part, console: Console | None = None) -> None:
