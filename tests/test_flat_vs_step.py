@@ -116,6 +116,16 @@ def _fillet_vertical_edges(shape, radius):
     return fillet.Shape()
 
 
+def _split_circles(shape):
+    """Every full circle cut into two half circles, as some exporters write them."""
+    from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosedEdges
+
+    split = ShapeUpgrade_ShapeDivideClosedEdges(shape)
+    split.SetNbSplitPoints(1)
+    split.Perform()
+    return split.Result()
+
+
 def _brep_parts():
     from OCP.BRepAlgoAPI import BRepAlgoAPI_Fuse
     from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeWedge
@@ -134,6 +144,9 @@ def _brep_parts():
         "stepped-shaft": lambda: BRepAlgoAPI_Fuse(cylinder(0, 0, 0, 15.0, 20.0), cylinder(0, 0, 20, 8.0, 30.0)).Shape(),
         "filleted-block": lambda: _fillet_vertical_edges(BRepPrimAPI_MakeBox(60.0, 40.0, 20.0).Shape(), 5.0),
         "blind-hole": lambda: BRepAlgoAPI_Cut(BRepPrimAPI_MakeBox(40.0, 40.0, 20.0).Shape(), cylinder(20, 20, 8, 6.0, 20.0)).Shape(),
+        "shaft-half-circles": lambda: _split_circles(cylinder(0, 0, 0, 10.0, 50.0)),
+        "plate-half-circles": lambda: _split_circles(
+            BRepAlgoAPI_Cut(BRepPrimAPI_MakeBox(40.0, 40.0, 10.0).Shape(), cylinder(20, 20, -1, 6.0, 12.0)).Shape()),
     }
 
 
@@ -147,7 +160,7 @@ def _has_seam(text: str) -> bool:
 
 
 BREP_PARTS = ["block", "long-block", "l-bracket", "hex-bar", "wedge", "pipe-clamp", "shaft", "stepped-shaft",
-              "filleted-block", "blind-hole"]
+              "filleted-block", "blind-hole", "shaft-half-circles", "plate-half-circles"]
 
 
 @pytest.mark.parametrize("name", BREP_PARTS)
@@ -157,7 +170,7 @@ def test_flat_dumped_from_brep_plans_as_its_step(tmp_path, name):
     shape = _brep_parts()[name]()
     text = flat_from_shape(shape, name)
     # OCCT's seams: an edge listed twice in one loop, once each way
-    assert _has_seam(text) == (name in ("shaft", "hex-bar", "l-bracket", "pipe-clamp", "stepped-shaft", "blind-hole"))
+    assert _has_seam(text) == (name not in ("block", "long-block", "wedge", "filleted-block"))
     flat = tmp_path / f"{name}.flat"
     flat.write_text(text)
     shuffled = tmp_path / f"{name}-shuffled.flat"
