@@ -144,6 +144,10 @@ def _brep_parts():
         "stepped-shaft": lambda: BRepAlgoAPI_Fuse(cylinder(0, 0, 0, 15.0, 20.0), cylinder(0, 0, 20, 8.0, 30.0)).Shape(),
         "filleted-block": lambda: _fillet_vertical_edges(BRepPrimAPI_MakeBox(60.0, 40.0, 20.0).Shape(), 5.0),
         "blind-hole": lambda: BRepAlgoAPI_Cut(BRepPrimAPI_MakeBox(40.0, 40.0, 20.0).Shape(), cylinder(20, 20, 8, 6.0, 20.0)).Shape(),
+        "tube": lambda: BRepAlgoAPI_Cut(cylinder(0, 0, 0, 10.0, 50.0), cylinder(0, 0, -1, 7.0, 52.0)).Shape(),
+        "d-shaft": lambda: BRepAlgoAPI_Cut(cylinder(0, 0, 0, 10.0, 50.0),
+                                           BRepPrimAPI_MakeBox(gp_Pnt(7, -20, -1), 10.0, 40.0, 52.0).Shape()).Shape(),
+        "shaft-down": lambda: BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(0, 0, 50), gp_Dir(0, 0, -1)), 10.0, 50.0).Shape(),
         "shaft-half-circles": lambda: _split_circles(cylinder(0, 0, 0, 10.0, 50.0)),
         "plate-half-circles": lambda: _split_circles(
             BRepAlgoAPI_Cut(BRepPrimAPI_MakeBox(40.0, 40.0, 10.0).Shape(), cylinder(20, 20, -1, 6.0, 12.0)).Shape()),
@@ -160,7 +164,7 @@ def _has_seam(text: str) -> bool:
 
 
 BREP_PARTS = ["block", "long-block", "l-bracket", "hex-bar", "wedge", "pipe-clamp", "shaft", "stepped-shaft",
-              "filleted-block", "blind-hole", "shaft-half-circles", "plate-half-circles"]
+              "filleted-block", "blind-hole", "tube", "d-shaft", "shaft-down", "shaft-half-circles", "plate-half-circles"]
 
 
 @pytest.mark.parametrize("name", BREP_PARTS)
@@ -170,7 +174,7 @@ def test_flat_dumped_from_brep_plans_as_its_step(tmp_path, name):
     shape = _brep_parts()[name]()
     text = flat_from_shape(shape, name)
     # OCCT's seams: an edge listed twice in one loop, once each way
-    assert _has_seam(text) == (name not in ("block", "long-block", "wedge", "filleted-block"))
+    assert _has_seam(text) == (name not in ("block", "long-block", "wedge", "filleted-block", "d-shaft"))
     flat = tmp_path / f"{name}.flat"
     flat.write_text(text)
     shuffled = tmp_path / f"{name}-shuffled.flat"
@@ -181,6 +185,24 @@ def test_flat_dumped_from_brep_plans_as_its_step(tmp_path, name):
     assert same.volume == pytest.approx(parts["flat"].volume, rel=1e-12)
     assert parts["flat"].volume == pytest.approx(parts["step"].volume, rel=2e-3)
     assert [f.kind for f in parts["flat"].faces] == [f.kind for f in parts["step"].faces]  # the same faces, in order
-    sigs = {fmt: sorted(signature(c) for c in plan(p, gripper=GRIPPER, rest_on="-z").candidates) for fmt, p in parts.items()}
-    assert sigs["flat"], name
-    assert sigs["flat"] == sigs["step"]
+    cands = {fmt: plan(p, gripper=GRIPPER, rest_on="-z").candidates for fmt, p in parts.items()}
+    assert cands["flat"], name
+    _assert_same_candidates(cands["flat"], cands["step"])
+
+
+def _assert_same_candidates(flat, step, center_mm=0.05):
+    """The same candidates: kind, width (0.01 mm), closing axis, and centres within
+    ``center_mm``.  Not the rounded signatures: a STEP face's loops are its mesh's
+    polygons (0.25 rad) and a flat file's arcs are sampled every 3°, so the centre of an
+    overlap bounded by arcs moves by a few µm, and rounding can split it (a D-shaft's
+    ends: x = -0.8523 mm flat, -0.8499 mm STEP)."""
+    def key(c):
+        kind, width, axis, _ = signature(c)
+        return kind, width, axis
+
+    assert len(flat) == len(step)
+    left = list(step)
+    for c in flat:
+        match = next((d for d in left if key(d) == key(c) and np.linalg.norm(np.subtract(d.center, c.center)) <= center_mm), None)
+        assert match is not None, f"no STEP candidate like flat {signature(c)}; STEP has {sorted(signature(d) for d in left)}"
+        left.remove(match)
