@@ -245,8 +245,9 @@ def test_fuzz_flat_garbage(tmp_path_factory, devices, data):
 
 
 def _occt_seeds(tmp_path_factory) -> dict[str, list[bytes]]:
-    """STEP / IGES / BREP seeds written by OCCT: a box, an L with a hole (inches), a shaft;
-    plus the two smallest files of the shared corpus when it is there."""
+    """STEP / IGES / BREP seeds written by OCCT: a box, an L with a hole (inches), a shaft,
+    a box with a product name, face names and colours (XCAF); plus the two smallest files
+    of the shared corpus when it is there."""
     pytest.importorskip("OCP")
     from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
@@ -297,7 +298,12 @@ def _occt_seeds(tmp_path_factory) -> dict[str, list[bytes]]:
         assert BRepTools.Write_s(shape, str(p))
         return p.read_bytes()
 
-    seeds = {"step": [step(box, "MM"), step(ell, "IN"), step(shaft, "MM")], "iges": [iges(box)], "brep": [brep(ell)]}
+    from test_step_colors import BLOCK_FACES, write_colored_step
+
+    colored = write_colored_step(BRepPrimAPI_MakeBox(40.0, 30.0, 20.0).Shape(), d / "colored.step",
+                                 product="Clamp block", color="#d02711", faces=BLOCK_FACES).read_bytes()
+    seeds = {"step": [step(box, "MM"), step(ell, "IN"), step(shaft, "MM"), colored], "iges": [iges(box)],
+             "brep": [brep(ell)]}
     for name in ("nist_ftc_11_asme1_rb.stp", "io1-ug-214.stp"):
         if (SHARED_PARTS / name).is_file():
             seeds["step"].append((SHARED_PARTS / name).read_bytes())
@@ -319,7 +325,10 @@ def worker():
 _STEP_KEYWORDS = ["CARTESIAN_POINT", "DIRECTION", "AXIS2_PLACEMENT_3D", "PLANE", "CYLINDRICAL_SURFACE", "EDGE_CURVE",
                   "ORIENTED_EDGE", "EDGE_LOOP", "FACE_BOUND", "FACE_OUTER_BOUND", "ADVANCED_FACE", "CLOSED_SHELL",
                   "MANIFOLD_SOLID_BREP", "VERTEX_POINT", "LINE", "VECTOR", "CIRCLE", ".T.", ".F.", ".MILLI.", ".INCH.",
-                  "ENDSEC", "DATA", "HEADER", "END-ISO-10303-21", "$", "*", "''"]
+                  "ENDSEC", "DATA", "HEADER", "END-ISO-10303-21", "$", "*", "''",
+                  # the names and colours XCAF reads
+                  "COLOUR_RGB", "STYLED_ITEM", "OVER_RIDING_STYLED_ITEM", "SURFACE_STYLE_USAGE",
+                  "FILL_AREA_STYLE_COLOUR", "PRESENTATION_STYLE_ASSIGNMENT", "PRODUCT", "'keep-free'"]
 _STEP_NAMES = r"#\d+"
 _IGES_KEYWORDS = ["S", "G", "D", "P", "T", ",", ";", "H"]
 _BREP_KEYWORDS = ["Ve", "Ed", "Wi", "Fa", "Sh", "So", "Co", "TShapes", "Curves", "Surfaces", "Locations", "+", "-"]
