@@ -59,17 +59,19 @@ The mesh must be closed to have a volume.  Cleaning and repair, each with a warn
 coincident vertices are merged (silently, trimesh's ``merge_vertices``); triangles with a
 repeated vertex, zero-area triangles (trimesh's ``nondegenerate_faces`` at a height of
 ``DEGENERATE_HEIGHT_FRACTION × linear_mm``) and duplicate triangles (``unique_faces``) are
-removed — except zero-area "slivers" that close T-junctions,
-which are kept (and folded into a neighbouring region) because removing them would open
-the surface; vertices closer than ``linear_mm`` are merged when the surface is open;
-flat holes are closed by a constrained Delaunay triangulation (a bent four-edge hole by
-two triangles across its shorter diagonal); inconsistent winding is re-oriented
-(``repair.fix_winding``); an inside-out mesh is flipped.  Watertightness, winding,
-volumes, areas, normals and the edge tables are trimesh's; the routines written here
-(crack closing, hole filling, components, boundary chaining, segmentation) each name in
-their docstring the test where trimesh's own routine fails.  What cannot be repaired (a non-flat hole,
-non-manifold edges, no volume) is a :class:`ReadError` that says how many open and
-non-manifold edges there are and where.  NaN or infinite coordinates are an error.
+removed — except zero-area "slivers" that close T-junctions, which are kept (and folded
+into a neighbouring region) because removing them would open the surface; vertices
+closer than ``linear_mm`` are merged when the surface is open; flat holes are closed by a
+constrained Delaunay triangulation (a bent four-edge hole by two triangles across its
+shorter diagonal); inconsistent winding is re-oriented (``repair.fix_winding``); an
+inside-out mesh is flipped.  What cannot be repaired (a non-flat hole, non-manifold
+edges, no volume) is a :class:`ReadError` that says how many open and non-manifold edges
+there are and where.  NaN or infinite coordinates are an error.
+
+Watertightness, winding, volumes, areas, normals and the edge tables are trimesh's.  The
+routines written here (crack closing, hole filling, components, boundary chaining,
+segmentation) each name in their docstring the test where trimesh's own routine fails
+(docs/readers.md has the list).
 
 A file with several disconnected bodies is refused with a list of the bodies (file
 order, volume, size) unless ``solid=N`` picks one; small open pieces (under
