@@ -28,10 +28,18 @@ def test_forked_result_comes_back():
     assert isolation.in_fork() is False  # only the child was marked
 
 
+def _segfault():
+    """Die of SIGSEGV without leaving a core file behind."""
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
 @needs_fork
 def test_forked_crash_is_named():
     with pytest.raises(ChildCrashed, match=r"crashed \(SIGSEGV\)") as info:
-        isolation.run_forked(lambda: os.kill(os.getpid(), signal.SIGSEGV), deadline_s=30)
+        isolation.run_forked(_segfault, deadline_s=30)
     assert info.value.how == "SIGSEGV"
 
 
@@ -98,8 +106,9 @@ def test_interpreter_result_and_errors(tmp_path):
         isolation.run_in_interpreter("gripselect.no_such_module:f", {}, deadline_s=60)
     with pytest.raises(ChildLate, match=r"did not finish in 0\.5 s"):
         isolation.run_in_interpreter("signal:pause", {}, deadline_s=0.5)  # waits for ever
-    with pytest.raises(ChildCrashed, match=r"SIGABRT"):
-        isolation.run_in_interpreter("os:abort", {}, deadline_s=60)
+    # CPython's own crash helper (it turns core dumps off first)
+    with pytest.raises(ChildCrashed, match=r"SIGSEGV"):
+        isolation.run_in_interpreter("faulthandler:_sigsegv", {}, deadline_s=60)
 
 
 # -- the pieces batch's workers use ---------------------------------------------------------------------
