@@ -24,6 +24,7 @@ from .tolerances import DEFAULT_TOLERANCES, Tolerances
 __all__ = [
     "__version__",
     "plan",
+    "task",
     "read_part",
     "Plan",
     "Part",
@@ -49,6 +50,10 @@ def __getattr__(name: str):
         from . import planner
 
         return getattr(planner, name)
+    if name == "task":
+        from .task import task
+
+        return task
     if name == "read_part":
         from .readers import read_part
 

@@ -395,6 +395,10 @@ from .cli_ros2 import register as _register_ros2  # noqa: E402  (gripselect ros2
 
 _register_ros2(app)
 
+from .cli_task import register as _register_task  # noqa: E402  (gripselect task …)
+
+_register_task(app)
+
 
 def main() -> None:
     """Entry point of the ``gripselect`` script."""

@@ -574,7 +574,7 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
             if chosen is not None:
                 break
     if chosen is None:
-        failures.extend(_explain(graph, nodes, clamps, part, v, allow_regrasp))
+        failures.extend(_explain(graph, nodes, clamps, part, v, allow_regrasp, g, options))
         return TaskPlan(spec=spec, part=part, setup=base.setup, base=base, status="no_sequence", faces=faces,
                         failures=tuple(failures), notes=tuple(notes) + base.notes,
                         placements={n.label: n.placement for n in nodes})
@@ -635,7 +635,7 @@ def _first_per_candidate(grasps):
             yield gr
 
 
-def _explain(graph, nodes, clamps, part, vise, allow_regrasp) -> list[tuple[str, str, str]]:
+def _explain(graph, nodes, clamps, part, vise, allow_regrasp, gripper, options) -> list[tuple[str, str, str]]:
     """Why no sequence exists, per step, in measured terms."""
     out = []
     for clamp in clamps[:MAX_CLAMPS]:
@@ -650,9 +650,12 @@ def _explain(graph, nodes, clamps, part, vise, allow_regrasp) -> list[tuple[str,
             elif (n.index, clamp.key) in graph._goal and not graph.grasps_at(n.index):
                 whys.append(f"from {n.label}: no practical grip there")
         detail = "; ".join(whys[:4]) or "no practical grip reaches it"
+        need = options.table_clearance + gripper.tip_margin + gripper.min_contact_width
         out.append(("insert", "no_handover",
                     f"clamp #{clamp.evaluation.candidate} standing on {', '.join(cp.support)} leaves {free:.1f} mm of the "
-                    f"part above the jaws; no grasp hands the part over into it ({detail})"))
+                    f"part above the jaws, and a grasp above them needs at least {need:.1f} mm "
+                    f"({options.table_clearance:g} mm clearance + {gripper.tip_margin:g} mm fingertip margin + "
+                    f"{gripper.min_contact_width:g} mm of contact); no grasp hands the part over into it ({detail})"))
     if allow_regrasp and len(nodes) > 1:
         linked = []
         for k in range(1, len(nodes)):
