@@ -51,7 +51,7 @@ def __getattr__(name: str):
 
         return getattr(planner, name)
     if name == "task":
-        from .task import task
+        from .taskplan import task
 
         return task
     if name == "read_part":

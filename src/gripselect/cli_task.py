@@ -65,7 +65,7 @@ def register(app: typer.Typer) -> None:
         from .poses import GraspOptions
         from .report.jsonout import dumps
         from .report.taskout import print_task, task_moveit, task_to_dict
-        from .task import task as run_task
+        from .taskplan import task as run_task
         from .taskspec import load_task_file
 
         if (command is None) == (task_file is None):

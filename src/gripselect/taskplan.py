@@ -2,7 +2,7 @@
 table TO vise FOR deburring S2`` becomes an ordered list of steps with their poses,
 commands and collision checks.
 
-    >>> from gripselect import task
+    >>> from gripselect import task   # the module is taskplan.py: see docs/design.md
     >>> t = task("cube.flat", "TRANSFER cube FROM table TO vise FOR deburring S2",
     ...          gripper="cdws-gripper", vise="cdws-vise", rest_on="f4")   # doctest: +SKIP
     >>> t.status, t.clamp.candidate, [g.candidate for g in t.grasps]      # doctest: +SKIP
@@ -742,6 +742,19 @@ class _Steps:
         return Check("part", True, f"{what} touches the part only with its pads")
 
     def _add(self, name, where, text, gi, g2w, p2w, gop, gf, vop, vf, checks):
+        checks = [c for c in checks if c is not None]
+        if g2w is not None:
+            # every step with the gripper in the cell is checked against the table, the
+            # part and the vise: the checks a step did not make itself are made here, on
+            # the gripper at this pose and opening (closed on the part: GAP open)
+            have = {c.against for c in checks}
+            boxes = gripper_boxes(self.g, gop + 2 * GAP if gf is not None else gop)
+            if "table" not in have:
+                checks.append(self._table(boxes, g2w))
+            if "part" not in have:
+                checks.append(self._part(boxes, compose(invert(np.asarray(p2w)), np.asarray(g2w))))
+            if "vise" not in have and self.v is not None:
+                checks.append(self._vise(boxes, g2w, vop if vop is not None else self.vise_open))
         self.steps.append(Step(len(self.steps) + 1, name, where, text, gi, None if g2w is None else np.asarray(g2w),
                                np.asarray(p2w), gop, gf, vop, vf, tuple(c for c in checks if c is not None)))
 
@@ -860,7 +873,8 @@ class _Steps:
         text = (f"{spec.operation} {' '.join(spec.entities)} (faces {', '.join(names)})" if spec.operation
                 else "the part waits clamped in the vise")
         checks = [Check("operation", not covered, "the jaws and the floor leave " + (", ".join(names) or "the part")
-                        + " free" if not covered else "the jaws or the floor cover " + ", ".join(covered))]
+                        + " free" if not covered else "the jaws or the floor cover " + ", ".join(covered)),
+                  self._part_vise(p2w, self.width)]
         self._add("operation", "vise", text, None, None, p2w, None, None, self.width, self.v.clamp_force, checks)
 
     def unload(self, gi, gr, placement, label):
