@@ -158,10 +158,15 @@ def test_output_file_and_moveit(tmp_path):
     grasps = json.loads(mv.read_text())["grasps"]
     grasp_steps = [s for s in doc["steps"] if s["name"] == "grasp"]
     assert [g["step"] for g in grasps] == [s["index"] for s in grasp_steps]
-    for g, s in zip(grasps, grasp_steps):  # no [tcp]: the grasp pose is the gripper frame, in metres
+    from gripselect.devices import gripper2parent
+
+    g2parent = gripper2parent(load_gripper("cdws-gripper"), 127.0)
+    g2parent = np.eye(4) if g2parent is None else g2parent
+    for g, s in zip(grasps, grasp_steps):  # the parent link's pose in the world, in metres
         pos = g["grasp_pose"]["pose"]["position"]
         assert g["grasp_pose"]["header"]["frame_id"] == "world"
-        assert np.allclose([pos["x"], pos["y"], pos["z"]], np.array(s["gripper2world"]["position"]) / 1000, atol=1e-6)
+        parent2world = np.array(s["gripper2world"]["matrix"]) @ np.linalg.inv(g2parent)
+        assert np.allclose([pos["x"], pos["y"], pos["z"]], parent2world[:3, 3] / 1000, atol=1e-6)
 
 
 # -- regrasp -----------------------------------------------------------------------------------------
