@@ -301,10 +301,16 @@ def verify(
     units: Optional[str] = typer.Option(None, "--units", help=UNITS_HELP),
     solid: Optional[int] = typer.Option(None, "--solid", help="Which solid of a multi-solid CAD file (1-based)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON (schema gripselect.verify/1) instead of a table."),
+    task: bool = typer.Option(False, "--task", help="PLAN.json is a task plan (`gripselect task -o`): play its pick, carry, insertion, clamp and release in MuJoCo and check that the part ends clamped within 1 mm and 2° of the plan."),
 ) -> None:
     """Test a plan's grasps in a MuJoCo lift-and-shake simulation: approach, close, lift, shake, rotate.
 
     Exit 0 when every tested grasp held, 1 when any failed, 2 on bad input."""
+    if task:
+        from .cli_task import verify_task_command
+
+        verify_task_command(part, plan_file, units=units, solid=solid, gripper=gripper, as_json=as_json)
+        return
     from .report.jsonout import dumps
     from .sim.planfile import verify_plan_file
     from .sim.result import DEFAULT_SETTINGS

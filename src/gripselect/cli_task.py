@@ -100,3 +100,24 @@ def register(app: typer.Typer) -> None:
             if not as_json:
                 sys.stderr.write("no sequence: " + "; ".join(f"{s}: {c}" for s, c, _ in result.failures) + "\n")
             raise typer.Exit(1)
+
+
+def verify_task_command(part: Path, task_file: Path, *, units, solid, gripper, as_json: bool) -> None:
+    """``gripselect verify PART TASK.json --task``: exit 0 when the part ends clamped
+    within the tolerances, 1 when not."""
+    from .cli import _out
+    from .report.jsonout import dumps
+    from .sim.tasksim import verify_task_file
+
+    result, info = verify_task_file(part, task_file, units=units, solid=solid, gripper=gripper)
+    if as_json:
+        sys.stdout.write(dumps({"schema": "gripselect.verify-task/1", "task_file": str(task_file), **info,
+                                "verification": result.to_dict()}))
+    else:
+        verdict = "clamped as planned" if result.ok else "NOT clamped as planned: " + result.reason
+        _out.print(f"{info['part']}: {info['task']}: {verdict} (position error {result.position_error_mm:.2f} mm, "
+                   f"angle error {result.angle_error_deg:.2f}°, slip in the hand {result.max_slip_mm:.2f} mm; steps "
+                   f"{result.steps[0]}-{result.steps[-1]} played, {result.sim_time_s:.1f} s simulated)",
+                   markup=False, highlight=False)
+    if not result.ok:
+        raise typer.Exit(1)

@@ -39,6 +39,8 @@ def task_to_dict(t) -> dict:
     setup = {
         "gripper": g.name if g is not None else None,
         "vise": v.name if (v is not None and t.spec.verb == "TRANSFER") else None,
+        "gripper_file": g.path if g is not None else None,
+        "vise_file": v.path if (v is not None and t.spec.verb == "TRANSFER") else None,
         "rest_on": "+".join(start.faces) if start.faces else start.rest,
         "part2world": pose_dict(start.part2world),
         "scoring": t.base.scoring,
