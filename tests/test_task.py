@@ -212,6 +212,31 @@ def test_regrasp_one_put_down(regrasp_plan):
     assert doc["regrasps"] == 1 and len(doc["grasps"]) == 3
 
 
+def test_regrasp_legs_valid_at_both_ends(regrasp_plan):
+    # each grasp picks and sets down without touching the table, and the one that goes
+    # into the vise (and the one that comes out) hands over into the clamp
+    from gripselect.handover import conflict
+    from gripselect.poses import GraspOptions
+    from gripselect.regrasp import valid_at
+
+    t = regrasp_plan
+    cc = t.base.candidate(t.clamp.candidate)
+    for gr, (a, b) in zip(t.grasps, t.grasp_where):
+        cand = t.base.candidate(gr.candidate)
+        for end in (a, b):
+            if end == "vise":
+                assert conflict(cand, gr.pose, cc, t.clamp_pose, TASK_GRIPPER, TEST_VISE, 5.0) is None
+            else:
+                assert valid_at(t.part, cand, gr.pose, t.placements[end], TASK_GRIPPER, GraspOptions(),
+                                t.base.tolerances) is None, (end, gr.candidate)
+    # the direct way is refused at the pick: the vise grasps come from below the table there
+    pick = t.placements["f1"]
+    vise_grasp = t.grasps[1]
+    why = valid_at(t.part, t.base.candidate(vise_grasp.candidate), vise_grasp.pose, pick, TASK_GRIPPER, GraspOptions(),
+                   t.base.tolerances)
+    assert why is not None and why[0] in ("collision_table", "bad_orientation")
+
+
 def test_machined_face_up_and_free(regrasp_plan):
     t = regrasp_plan
     up = np.asarray(t.clamp_pose.part2vise)[:3, :3] @ t.part.face("f1").normal
@@ -243,11 +268,17 @@ def test_no_sequence_measured_reason():
 def test_no_sequence_cli_exit_1(tmp_path):
     p = tmp_path / "block.flat"
     p.write_text(box(24, 60, 22, name="block"))
+    out, page, mv = tmp_path / "t.json", tmp_path / "t.html", tmp_path / "m.json"
     result = run(["task", str(p), "TRANSFER block FROM table TO vise FOR machining f1", "--units", "mm",
                   "-g", str(DATA / "task-gripper.toml"), "-v", str(DATA / "test-vise.toml"), "--rest-on", "f1",
-                  "--no-regrasp"])
+                  "--no-regrasp", "-o", str(out), "--html", str(page), "--moveit", str(mv)])
     assert result.exit_code == 1
     assert "no_handover" in result.stdout and "no sequence" in result.stderr
+    doc = json.loads(out.read_text())
+    validate_task(doc)
+    assert doc["status"] == "no_sequence" and doc["steps"] == [] and doc["failures"]
+    assert "Why there is no sequence" in page.read_text()
+    assert json.loads(mv.read_text())["grasps"] == [] and "no grasps" in result.stderr
 
 
 # -- operation faces ------------------------------------------------------------------------------

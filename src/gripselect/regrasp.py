@@ -91,9 +91,9 @@ def valid_at(part, cand, pose, placement, gripper, options, tolerances, load=Non
         from .mechanics import holding
 
         force = float(pose.details.get("grip_force_N", gripper.grip_force))
+        # as the posing judges it (poses.grasp_poses), with this placement's gravity
         h = holding(tuple(pose.patches), cand.contact2part, part.centroid, load.mass, friction=gripper.friction,
-                    force=force, up=np.asarray(placement.up), acceleration=load.acceleration,
-                    line_contact=any(cand.meta.get("line", (False, False))))
+                    force=force, up=np.asarray(placement.up), acceleration=load.acceleration)
         if not h.holds:
             return "slips", (f"holds {h.safety:.2f}× the worst load in this placement: needs {h.force_needed:.1f} N per "
                              f"pad, the contact carries {force:.1f} N")
