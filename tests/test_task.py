@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from flatgen import box
+from flatgen import box, prism
 from gripselect.cli import app
 from gripselect.devices import load_gripper, load_vise
 from gripselect.errors import UsageError
@@ -322,3 +322,34 @@ def test_grasp_for_inspection_keeps_face_visible():
     gr = t.grasps[0]
     assert grip_operation_failure(t.spec, t.part, t.faces, t.base.candidate(gr.candidate), gr.pose, TASK_GRIPPER,
                                   ray_caster(t.part), t.base.tolerances) is None
+
+
+def channel():
+    """A C-channel: the top face of its lower flange (f3) lies under its upper flange."""
+    profile = [(0, 0), (40, 0), (40, 5), (10, 5), (10, 25), (40, 25), (40, 30), (0, 30)]
+    return parse_flat(prism(profile, 30, name="channel"), units="mm")
+
+
+def test_machining_needs_the_face_up_and_open_above():
+    part = channel()
+    assert part.face("f3").normal[2] == pytest.approx(1.0) and part.face("f3").centroid[2] == pytest.approx(5.0)
+    t = task(part, "TRANSFER channel FROM table TO vise FOR machining f3", gripper=TASK_GRIPPER, vise=TEST_VISE,
+             rest_on="-z")
+    assert t.status == "no_sequence"
+    (step, code, message), = t.failures
+    assert (step, code) == ("clamp", "operation")
+    assert "not_facing_up: face f3 faces 90.0° from up" in message
+    assert "not_reachable" in message and "of face f3 have the part above them" in message
+    # the top of the upper flange is open above: it is machined standing on the bottom
+    top = task(part, "TRANSFER channel FROM table TO vise FOR machining f7", gripper=TASK_GRIPPER, vise=TEST_VISE,
+               rest_on="-z")
+    assert top.status == "ok"
+    up = np.asarray(top.clamp_pose.part2vise)[:3, :3] @ part.face("f7").normal
+    assert up[2] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_inspection_needs_the_face_visible():
+    t = task(channel(), "TRANSFER channel FROM table TO vise FOR inspection f3", gripper=TASK_GRIPPER, vise=TEST_VISE,
+             rest_on="-z")
+    assert t.status == "no_sequence"
+    assert "not_visible" in t.failures[0][2] and "hidden by the part" in t.failures[0][2]

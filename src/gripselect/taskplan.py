@@ -162,8 +162,14 @@ class TaskPlan:
 # -- operation checks ---------------------------------------------------------------------------------
 
 
+#: operation faces are sampled about this far apart (mm), with at most FACE_SAMPLES points
+SAMPLE_SPACING_MM = 5.0
+FACE_SAMPLES = 400
+
+
 def _face_samples(part, face_name: str, tol: Tolerances):
-    """Points (k, 3) on a face, just off it, and their outward normals (k, 3)."""
+    """Points (k, 3) on a face, just off it, and their outward normals (k, 3): a
+    barycentric grid on each of its triangles, about SAMPLE_SPACING_MM apart."""
     f = part.face(face_name)
     tris = part.vertices[part.triangles[part.triangle_face == f.index]]
     if len(tris) == 0:
@@ -172,10 +178,20 @@ def _face_samples(part, face_name: str, tol: Tolerances):
     ln = np.linalg.norm(n, axis=1)
     keep = ln > 1e-12
     tris, n = tris[keep], n[keep] / ln[keep, None]
-    c = tris.mean(axis=1)
-    pts = [c] + [(c + tris[:, k]) / 2 for k in range(3)]
-    pts = np.vstack(pts)
-    normals = np.vstack([n] * 4)
+    pts, normals = [], []
+    for tri, nn in zip(tris, n):
+        edge = max(float(np.linalg.norm(tri[1] - tri[0])), float(np.linalg.norm(tri[2] - tri[0])),
+                   float(np.linalg.norm(tri[2] - tri[1])))
+        k = int(min(8, max(2, math.ceil(edge / SAMPLE_SPACING_MM))))
+        for a in range(k):
+            for b in range(k - a):
+                u, w = (a + 1 / 3) / k, (b + 1 / 3) / k
+                pts.append(tri[0] + u * (tri[1] - tri[0]) + w * (tri[2] - tri[0]))
+                normals.append(nn)
+    pts, normals = np.asarray(pts), np.asarray(normals)
+    if len(pts) > FACE_SAMPLES:
+        pick = np.linspace(0, len(pts) - 1, FACE_SAMPLES).round().astype(int)
+        pts, normals = pts[pick], normals[pick]
     return pts + normals * tol.linear_mm, normals
 
 
