@@ -301,6 +301,19 @@ class _Clamp:
     index: int
 
 
+@dataclass(frozen=True, eq=False)
+class _Group:
+    """One clamp's poses (best first) that serve the operation; ``key`` names it."""
+
+    key: object
+    items: tuple
+
+
+def _pending(p) -> bool:
+    """Whether best-first posing left candidates unposed in a plan."""
+    return any(e.pending for e in (p.grips or ()) + (p.clamps or ()))
+
+
 def _translate(m: np.ndarray, dz: float) -> np.ndarray:
     t = np.eye(4)
     t[2, 3] = dz
@@ -379,10 +392,11 @@ def task(
         if base.setup.gripper is None:
             raise UsageError("GRASP needs a gripper (--gripper, or a setup that names one)")
         return _grasp_task(spec, part, base, faces, tolerances, options, notes)
-    base = run_plan(part, gripper=gripper, vise=vise, rest_on=rest, expose=expose, suggest=False, **common)
-    if base.setup.gripper is None or base.setup.vise is None:
-        raise UsageError("TRANSFER … TO vise needs a gripper and a vise (--gripper, --vise, or a setup that names them)")
-    return _transfer_task(spec, part, base, faces, tolerances, options, notes, vise_at, regrasp, common)
+    def base_plan(posing):
+        return run_plan(part, gripper=gripper, vise=vise, rest_on=rest, expose=expose, suggest=False,
+                        **{**common, "posing": posing})
+
+    return _transfer_task(spec, part, base_plan, faces, tolerances, options, notes, vise_at, regrasp, common)
 
 
 def _no_vise(setup):
@@ -462,7 +476,7 @@ def _label(placement) -> str:
     return "+".join(placement.faces) if placement.faces else placement.rest
 
 
-def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_regrasp, common) -> TaskPlan:
+def _transfer_task(spec, part, base_plan, faces, tol, options, notes, vise_at, allow_regrasp, common) -> TaskPlan:
     from .handover import conflict
     from .planner import plan as run_plan
     from .poses import Floor, grasp_poses
@@ -471,6 +485,9 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
     from .select import rank
     from .world import place, stable_poses
 
+    base = base_plan("auto")
+    if base.setup.gripper is None or base.setup.vise is None:
+        raise UsageError("TRANSFER … TO vise needs a gripper and a vise (--gripper, --vise, or a setup that names them)")
     g, v = base.setup.gripper, base.setup.vise
     clearance = base.setup.handover_clearance
     by_id = {c.id: c for c in base.candidates}
@@ -479,24 +496,42 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
     load = _load(base)
     failures: list[tuple[str, str, str]] = []
 
-    # the clamps, best first, with the operation's own checks on each pose
-    clamps: list[_Clamp] = []
+    from .regrasp import Leg
+
+    chosen = None  # (clamp pose, legs, regrasps)
+    label0 = _label(base.placement)
+    sel = base.selection
+    if sel.status == "ok" and sel.grip_pose is not None and sel.clamp_pose is not None:
+        # the planner's own selection (the same search as below, done best first) is the
+        # one-grasp sequence when its clamp pose serves the operation
+        ev = base.clamps[sel.clamp - 1]
+        cp = ev.poses[sel.clamp_pose]
+        if clamp_operation_failure(spec, part, faces, by_id[sel.clamp], cp, v, ray, tol) is None:
+            item = _Clamp((sel.clamp, sel.clamp_pose), 0, ev, by_id[sel.clamp], cp, sel.clamp_pose)
+            pose = base.grips[sel.grip - 1].poses[sel.grip_pose]
+            chosen = (item, [Leg(0, None, Grasp(sel.grip, pose, float(base.grip_scores[sel.grip].value), label0))], 0)
+    if chosen is None and _pending(base):
+        base = base_plan("all")  # search them all: every candidate posed
+    # the clamps, best first, with the operation's own checks on each pose; one group of
+    # poses per clamp, as the selector tries them (clamp first, then the best grip)
+    groups: list[_Group] = []
     op_refused: list[str] = []
     for rank_c, ev in enumerate(rank(base.clamps, base.clamp_scores)):
         cand = by_id[ev.candidate]
-        kept = 0
+        items = []
         for j, cp in enumerate(ev.poses):
             why = clamp_operation_failure(spec, part, faces, cand, cp, v, ray, tol)
             if why is not None:
                 op_refused.append(f"clamp #{ev.candidate} standing on {', '.join(cp.support)}: {why[0]}: {why[1]}")
                 continue
-            clamps.append(_Clamp((ev.candidate, j), rank_c, ev, cand, cp, j))
-            kept += 1
-            if kept >= CLAMP_POSES:
-                break
-        if len({c.key[0] for c in clamps}) >= MAX_CLAMPS:
+            items.append(_Clamp((ev.candidate, j), rank_c, ev, cand, cp, j))
+        if items:
+            groups.append(_Group(ev.candidate, tuple(items)))
+        if len(groups) >= MAX_CLAMPS:
             break
-    label0 = _label(base.placement)
+    clamps = [c for grp in groups for c in grp.items]
+    if chosen is not None and chosen[0].key not in {c.key for c in clamps}:
+        clamps.append(chosen[0])
     if not any(ev.practical for ev in base.grips):
         failures.append(("grasp", "no_grip", f"no practical grip at the pick, resting on {label0} "
                                              f"({_failure_summary(base.grips)})"))
@@ -506,9 +541,10 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
         else:
             failures.append(("clamp", "operation", "no clamp pose serves " + spec.operation + ": "
                              + "; ".join(list(dict.fromkeys(op_refused))[:6])))
-    if failures:
+    if failures and chosen is None:
         return TaskPlan(spec=spec, part=part, setup=base.setup, base=base, status="no_sequence", faces=faces,
                         failures=tuple(failures), notes=tuple(notes) + base.notes, placements={label0: base.placement})
+    failures = []
 
     # the nodes: the start, then (lazily) the other stable placements
     nodes = [Node(0, label0, base.placement, base.placement.probability, base)]
@@ -520,48 +556,51 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
     def valid(gr, node):
         return valid_at(part, by_id[gr.candidate], gr.pose, node.placement, g, options, tol, load)
 
-    def handover(node, clamp):
+    def reposed(node, cid, clamp):
+        key = (node.index, cid, clamp.key)
+        if key not in repose_cache:
+            cand = by_id[cid]
+            c2v = compose(clamp.pose.part2vise, np.asarray(cand.contact2part))
+            lift = max(options.table_clearance, clearance - g.tip_margin)
+            floor = Floor("vise jaws", c2v, v.grip_band + lift, g.retreat)
+            found, _ = grasp_poses(part, cand, g, node.placement, scene, ray, options, tol, load, floors=(floor,))
+            score = float(node.plan.grip_scores[cid].value)
+            repose_cache[key] = [Grasp(cid, p, score, f"{node.label}, re-posed for the vise") for p in found]
+        return repose_cache[key]
+
+    def handover(node, group):
+        """The best grasp at this node that hands over into one of the group's clamp
+        poses, as the selector finds it: grips in rank order; for each, its table poses
+        against every clamp pose, then re-posed against the jaw tops of the best two."""
         first = None
-        best = None
+        order: dict[int, list] = {}
         for gr in grasps_at(node.index):
-            why = conflict(by_id[gr.candidate], gr.pose, clamp.candidate, clamp.pose, g, v, clearance)
-            if why is None:
-                if best is None or gr.score > best.score + 1e-12:
-                    best = gr
-            elif first is None:
-                first = (gr, why)
-        if best is not None:
-            return best, None
-        # re-pose against the jaw tops (and this placement's table), as the planner does
-        for gr in _first_per_candidate(grasps_at(node.index)):
-            key = (node.index, gr.candidate, clamp.key)
-            if key not in repose_cache:
-                cand = by_id[gr.candidate]
-                c2v = compose(clamp.pose.part2vise, np.asarray(cand.contact2part))
-                lift = max(options.table_clearance, clearance - g.tip_margin)
-                floor = Floor("vise jaws", c2v, v.grip_band + lift, g.retreat)
-                found, _ = grasp_poses(part, cand, g, node.placement, scene, ray, options, tol, load, floors=(floor,))
-                repose_cache[key] = [Grasp(gr.candidate, p, gr.score, f"{node.label}, re-posed for the vise") for p in found]
-            for rg in repose_cache[key]:
-                why = conflict(by_id[rg.candidate], rg.pose, clamp.candidate, clamp.pose, g, v, clearance)
-                if why is None:
-                    if best is None or rg.score > best.score + 1e-12:
-                        best = rg
-                    break
-                if first is None:
-                    first = (rg, why)
-        return best, first
+            order.setdefault(gr.candidate, []).append(gr)
+        for cid, grs in order.items():
+            for clamp in group.items:
+                for gr in grs:
+                    why = conflict(by_id[cid], gr.pose, clamp.candidate, clamp.pose, g, v, clearance)
+                    if why is None:
+                        return (gr, clamp), None
+                    first = first or (gr, why)
+            for clamp in group.items[:CLAMP_POSES]:
+                for rg in reposed(node, cid, clamp):
+                    why = conflict(by_id[cid], rg.pose, clamp.candidate, clamp.pose, g, v, clearance)
+                    if why is None:
+                        return (rg, clamp), None
+                    first = first or (rg, why)
+        return None, first
 
     graph = Graph(part, nodes, grasps_at, valid, handover)
 
-    chosen = None  # (clamp, legs, regrasps)
-    for clamp in clamps:
-        gr = graph.goal_edge(0, clamp)
-        if gr is not None:
-            from .regrasp import Leg
+    from .regrasp import Leg
 
-            chosen = (clamp, [Leg(0, None, gr)], 0)
-            break
+    if chosen is None:
+        for group in groups:
+            res = graph.goal_edge(0, group)
+            if res is not None:
+                chosen = (res[1], [Leg(0, None, res[0])], 0)
+                break
     if chosen is None and allow_regrasp:
         start_down = np.asarray(base.placement.down)
         for sp in stable_poses(part, tol)[:MAX_PLACEMENTS]:
@@ -573,24 +612,22 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
         dist = graph.distances(MAX_REGRASPS)
         for n_re in range(1, MAX_REGRASPS + 1):
             at = [i for i, d in dist.items() if d[0] == n_re]
-            for clamp in clamps:
+            for group in groups:
                 best = None
                 for i in at:
-                    gr = graph.goal_edge(i, clamp)
-                    if gr is None:
+                    res = graph.goal_edge(i, group)
+                    if res is None:
                         continue
-                    from .regrasp import Leg
-
-                    total = dist[i][1] + gr.score
+                    total = dist[i][1] + res[0].score
                     if best is None or total > best[0] + 1e-12:
-                        best = (total, dist[i][2] + [Leg(i, None, gr)])
+                        best = (total, dist[i][2] + [Leg(i, None, res[0])], res[1])
                 if best is not None:
-                    chosen = (clamp, best[1], n_re)
+                    chosen = (best[2], best[1], n_re)
                     break
             if chosen is not None:
                 break
     if chosen is None:
-        failures.extend(_explain(graph, nodes, clamps, part, v, allow_regrasp, g, options))
+        failures.extend(_explain(graph, nodes, groups, part, v, allow_regrasp, g, options))
         return TaskPlan(spec=spec, part=part, setup=base.setup, base=base, status="no_sequence", faces=faces,
                         failures=tuple(failures), notes=tuple(notes) + base.notes,
                         placements={n.label: n.placement for n in nodes})
@@ -598,7 +635,8 @@ def _transfer_task(spec, part, base, faces, tol, options, notes, vise_at, allow_
     # the way back: a grasp in the vise that puts the part down at the start placement,
     # else the reverse of the last leg (valid by construction)
     back_node = 0
-    exit_grasp = graph.goal_edge(0, clamp)
+    out = graph.goal_edge(0, _Group(("out", clamp.key), (clamp,)))
+    exit_grasp = None if out is None else out[0]
     if exit_grasp is None:
         back_node = legs[-1].start
         exit_grasp = legs[-1].grasp
@@ -651,11 +689,11 @@ def _first_per_candidate(grasps):
             yield gr
 
 
-def _explain(graph, nodes, clamps, part, vise, allow_regrasp, gripper, options) -> list[tuple[str, str, str]]:
+def _explain(graph, nodes, groups, part, vise, allow_regrasp, gripper, options) -> list[tuple[str, str, str]]:
     """Why no sequence exists, per step, in measured terms."""
     out = []
-    for clamp in clamps[:MAX_CLAMPS]:
-        cp = clamp.pose
+    for clamp in groups[:MAX_CLAMPS]:
+        cp = clamp.items[0].pose
         top = float(transform_points(cp.part2vise, part.vertices)[:, 2].max())
         free = max(0.0, top - vise.grip_band)
         whys = []
@@ -668,7 +706,7 @@ def _explain(graph, nodes, clamps, part, vise, allow_regrasp, gripper, options) 
         detail = "; ".join(whys[:4]) or "no practical grip reaches it"
         need = options.table_clearance + gripper.tip_margin + gripper.min_contact_width
         out.append(("insert", "no_handover",
-                    f"clamp #{clamp.evaluation.candidate} standing on {', '.join(cp.support)} leaves {free:.1f} mm of the "
+                    f"clamp #{clamp.key} standing on {', '.join(cp.support)} leaves {free:.1f} mm of the "
                     f"part above the jaws, and a grasp above them needs at least {need:.1f} mm "
                     f"({options.table_clearance:g} mm clearance + {gripper.tip_margin:g} mm fingertip margin + "
                     f"{gripper.min_contact_width:g} mm of contact); no grasp hands the part over into it ({detail})"))
