@@ -35,7 +35,7 @@ import numpy as np
 from .collision import VISE_BED_THICKNESS, Scene, approach_boxes, boxes_collide, gripper_boxes, lowest_z, vise_boxes
 from .errors import UsageError
 from .geometry import compose, invert, pose_dict, transform_points
-from .taskspec import OPERATIONS, TaskSpec, resolve_spec, task_spec
+from .taskspec import TaskSpec, resolve_spec, task_spec
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["task", "TaskPlan", "Step", "Check", "STEP_NAMES", "SCHEMA_ID", "DEFAULT_VISE_AT"]
@@ -483,7 +483,7 @@ def _transfer_task(spec, part, base_plan, faces, tol, options, notes, vise_at, a
     from .raycast import ray_caster
     from .regrasp import MAX_PLACEMENTS, MAX_REGRASPS, Graph, Grasp, Node, valid_at
     from .select import rank
-    from .world import place, stable_poses
+    from .world import stable_poses
 
     base = base_plan("auto")
     if base.setup.gripper is None or base.setup.vise is None:
@@ -592,8 +592,6 @@ def _transfer_task(spec, part, base_plan, faces, tol, options, notes, vise_at, a
         return None, first
 
     graph = Graph(part, nodes, grasps_at, valid, handover)
-
-    from .regrasp import Leg
 
     if chosen is None:
         for group in groups:

@@ -4,7 +4,6 @@ terminal step table, and MoveIt-shaped grasps per grasping step."""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 from rich import box

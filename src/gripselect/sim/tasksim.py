@@ -113,7 +113,7 @@ def _smooth(x: float) -> float:
 
 
 def _model_xml(part, pieces, gripper, vise, vise2world, vise_open, density, table_mu=0.5) -> str:
-    from ..collision import VISE_BED_THICKNESS, gripper_boxes, vise_boxes
+    from ..collision import gripper_boxes, vise_boxes
 
     rho = density
     mass = float(part.volume) * 1e-9 * rho
