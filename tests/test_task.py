@@ -353,3 +353,16 @@ def test_inspection_needs_the_face_visible():
              rest_on="-z")
     assert t.status == "no_sequence"
     assert "not_visible" in t.failures[0][2] and "hidden by the part" in t.failures[0][2]
+
+
+def test_setup_file_names_devices_and_pose(tmp_path):
+    cell = tmp_path / "cell.toml"
+    cell.write_text('gripper = "cdws-gripper"\nvise = "cdws-vise"\n[part]\nrest_on = "f4"\n')
+    result = run(["task", CUBE, CUBE_TASK, "--setup", str(cell), "--json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["setup"]["gripper"] == "cdws-gripper" and doc["setup"]["rest_on"] == "f4"
+    assert doc["clamp"]["candidate"] == 1 and [g["candidate"] for g in doc["grasps"]] == [2, 2]
+    # the vise stands where --vise-at says
+    moved = run(["task", CUBE, CUBE_TASK, "--setup", str(cell), "--vise-at", "500,100", "--json"])
+    assert json.loads(moved.stdout)["setup"]["vise2world"]["position"][:2] == [500.0, 100.0]

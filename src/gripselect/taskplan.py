@@ -377,7 +377,10 @@ def task(
         raise UsageError("--rest-on all plans one pose at a time; a task starts from one pose: give auto, a face or a direction")
     if vise_at is None:
         vise_at = DEFAULT_VISE_AT
-    vise_at = tuple(float(x) for x in vise_at)
+    try:
+        vise_at = tuple(float(x) for x in vise_at)
+    except (TypeError, ValueError):
+        raise UsageError(f"vise_at must be two lengths (x, y) in mm, found {vise_at!r}") from None
     if len(vise_at) != 2 or not all(math.isfinite(x) for x in vise_at):
         raise UsageError(f"vise_at must be two finite lengths (x, y) in mm, found {vise_at!r}")
     if vise is not None and spec.verb == "GRASP":
@@ -392,6 +395,7 @@ def task(
         if base.setup.gripper is None:
             raise UsageError("GRASP needs a gripper (--gripper, or a setup that names one)")
         return _grasp_task(spec, part, base, faces, tolerances, options, notes)
+
     def base_plan(posing):
         return run_plan(part, gripper=gripper, vise=vise, rest_on=rest, expose=expose, suggest=False,
                         **{**common, "posing": posing})
