@@ -65,3 +65,24 @@ def test_bad_task_files_exit_2(tmp_path, cube_task_file):
     shaft = str(resources.files("gripselect") / "examples" / "shaft.flat")
     r = CliRunner().invoke(app, ["verify", shaft, str(cube_task_file), "--task"])
     assert r.exit_code == 2 and "was made for part" in r.stderr
+
+
+def test_regrasp_sequence_ends_clamped():
+    # the block that is put down once and taken again (test_task.py): the whole way in,
+    # both legs, is played
+    from pathlib import Path
+
+    from flatgen import box
+    from gripselect.devices import load_gripper, load_vise
+    from gripselect.readers.flatfile import parse_flat
+    from gripselect.sim.tasksim import verify_task
+    from gripselect.taskplan import task
+
+    data = Path(__file__).parent / "data"
+    t = task(parse_flat(box(24, 60, 40, name="block"), units="mm"), "TRANSFER block FROM table TO vise FOR machining f1",
+             gripper=load_gripper(data / "task-gripper.toml"), vise=load_vise(data / "test-vise.toml"), rest_on="f1")
+    assert t.regrasps == 1
+    r = verify_task(t)
+    assert r.ok, r.reason
+    names = [s.name for s in t.steps if s.index in r.steps]
+    assert names.count("grasp") == 2 and "place" in names and names[-2:] == ["release", "retreat"]
