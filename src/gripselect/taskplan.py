@@ -683,14 +683,6 @@ def _transfer_task(spec, part, base_plan, faces, tol, options, notes, vise_at, a
                     placements={n.label: n.placement for n in nodes})
 
 
-def _first_per_candidate(grasps):
-    seen = set()
-    for gr in grasps:
-        if gr.candidate not in seen:
-            seen.add(gr.candidate)
-            yield gr
-
-
 def _explain(graph, nodes, groups, part, vise, allow_regrasp, gripper, options) -> list[tuple[str, str, str]]:
     """Why no sequence exists, per step, in measured terms."""
     out = []
