@@ -50,6 +50,8 @@ STEP_NAMES = ("approach", "grasp", "lift", "carry", "insert", "place", "clamp", 
 INSERT_CLEARANCE = 5.0
 #: the insertion and the removal are checked every this many mm of the way (mm)
 SWEEP_STEP = 2.0
+#: poses checked along each carry between stations
+CARRY_SAMPLES = 12
 #: clamps tried (best first), each with up to this many of its poses
 MAX_CLAMPS = 4
 CLAMP_POSES = 2
@@ -741,6 +743,11 @@ class _Steps:
         self.clamp = clamp
         self.steps: list[Step] = []
         self.lift = max(self.g.retreat, 30.0)
+        # carries run with the part's lowest point this high: above the jaw tops by the
+        # lift, so that the way between the table and the vise is free
+        self.carry_z = self.lift
+        if vise is not None:
+            self.carry_z = float(np.asarray(vise2world)[2, 3]) + vise.grip_band + self.lift
         if clamp is not None:
             self.width = clamp.candidate.width
             self.part2world_vise = compose(vise2world, np.asarray(clamp.pose.part2vise))
@@ -789,6 +796,42 @@ class _Steps:
                                         "hit the part")
         return Check("part", True, f"{what} touches the part only with its pads")
 
+    def _path(self, p_from, p_to, g2p, boxes, vopen, samples: int = CARRY_SAMPLES) -> list[Check]:
+        """The part (and the gripper holding it) carried from one pose to another: the
+        part's centre of mass on a straight line, its orientation turning evenly
+        (slerp); the worst clearances over ``samples`` poses along the way."""
+        from scipy.spatial.transform import Rotation, Slerp
+
+        a, b = np.asarray(p_from, dtype=float), np.asarray(p_to, dtype=float)
+        c = np.asarray(self.part.centroid, dtype=float)
+        ca, cb = a[:3, :3] @ c + a[:3, 3], b[:3, :3] @ c + b[:3, 3]
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix([a[:3, :3], b[:3, :3]]))
+        low_part = low_grip = math.inf
+        hit_part = hit_grip = None
+        for s in np.linspace(0.0, 1.0, samples):
+            m = np.eye(4)
+            m[:3, :3] = slerp([s]).as_matrix()[0]
+            m[:3, 3] = (1 - s) * ca + s * cb - m[:3, :3] @ c
+            low_part = min(low_part, float(transform_points(m, self.part.vertices)[:, 2].min()))
+            g2w = compose(m, g2p)
+            low_grip = min(low_grip, min(lowest_z(bx, g2w) for bx in boxes))
+            if self.v is not None:
+                if hit_part is None and not self._part_vise(m, vopen, 0.0).ok:
+                    hit_part = f"{s * 100:.0f} % of the way: " + self._part_vise(m, vopen, 0.0).message
+                if hit_grip is None:
+                    cg = self._vise(boxes, g2w, vopen)
+                    if not cg.ok:
+                        hit_grip = f"{s * 100:.0f} % of the way: {cg.message}"
+        need = self.options.table_clearance
+        out = [Check("table", low_part > 0 and low_grip >= need - 1e-6,
+                     f"along the carry ({samples} poses) the part stays {low_part:.1f} mm and the gripper {low_grip:.1f} mm "
+                     "above the table", clearance_mm=min(low_part, low_grip))]
+        if self.v is not None:
+            out.append(Check("vise", hit_part is None and hit_grip is None,
+                             hit_part or hit_grip or f"along the carry ({samples} poses) the part and the gripper clear "
+                                                     "the open vise"))
+        return out
+
     def _add(self, name, where, text, gi, g2w, p2w, gop, gf, vop, vf, checks):
         checks = [c for c in checks if c is not None]
         if g2w is not None:
@@ -832,8 +875,9 @@ class _Steps:
                   p2w, pose.opening, force, vop, vf,
                   [self._table(closed, g2w), self._part(closed, g2p), self._part_table(p2w, True),
                    self._vise(closed, g2w, vopen) if vopen else None])
-        up_p2w, up_g2w = _translate(p2w, self.lift), _translate(g2w, self.lift)
-        self._add("lift", "above the table", f"lift the part {self.lift:g} mm", gi, up_g2w, up_p2w, pose.opening, force,
+        dz = self.carry_z - float(transform_points(p2w, self.part.vertices)[:, 2].min())
+        up_p2w, up_g2w = _translate(p2w, dz), _translate(g2w, dz)
+        self._add("lift", "above the table", f"lift the part {dz:.1f} mm", gi, up_g2w, up_p2w, pose.opening, force,
                   vop, vf, [self._table(closed, up_g2w), self._part_table(up_p2w, False),
                             self._vise(closed, up_g2w, vopen) if vopen else None])
 
@@ -845,11 +889,14 @@ class _Steps:
         g2w = compose(p2w, g2p)
         force = float(pose.details.get("grip_force_N", g.grip_force))
         closed = gripper_boxes(g, pose.opening + 2 * GAP)
-        up_p2w, up_g2w = _translate(p2w, self.lift), _translate(g2w, self.lift)
+        dz = self.carry_z - float(transform_points(p2w, self.part.vertices)[:, 2].min())
+        up_p2w, up_g2w = _translate(p2w, dz), _translate(g2w, dz)
         vopen = self.vise_open if self.v is not None else None
+        path = self._path(self.steps[-1].part2world, up_p2w, g2p, closed, vopen)
         self._add("carry", "above the table", f"turn the part to rest on {label}", gi, up_g2w, up_p2w, pose.opening,
-                  force, vopen, None, [self._table(closed, up_g2w), self._part_table(up_p2w, False)])
-        self._add("place", f"table ({label})", f"set the part down resting on {label}", gi, g2w, p2w, pose.opening,
+                  force, vopen, None, path)
+        self._add("place", f"table ({label})", f"lower the part {dz:.1f} mm and set it down resting on {label}", gi, g2w,
+                  p2w, pose.opening,
                   force, vopen, None, [self._table(closed, g2w), self._part(closed, g2p), self._part_table(p2w, True)])
         self._release_retreat(gi, pose, g2w, p2w, g2p, f"table ({label})", vopen, None)
 
@@ -893,10 +940,9 @@ class _Steps:
         closed = gripper_boxes(g, pose.opening + 2 * GAP)
         rise = v.grip_band + self.lift
         up_p2w, up_g2w = _translate(p2w, rise), _translate(g2w, rise)
+        path = self._path(self.steps[-1].part2world, up_p2w, g2p, closed, self.vise_open)
         self._add("carry", "above the vise", f"carry the part over the vise, open to {self.vise_open:.1f} mm", gi,
-                  up_g2w, up_p2w, pose.opening, force, self.vise_open, None,
-                  [self._table(closed, up_g2w), self._part_table(up_p2w, False),
-                   self._part_vise(up_p2w, self.vise_open), self._vise(closed, up_g2w, self.vise_open)])
+                  up_g2w, up_p2w, pose.opening, force, self.vise_open, None, path)
         heights = list(np.arange(rise, 0.0, -SWEEP_STEP)) + [0.0]
         sweep = self._sweep(lambda dz: _translate(g2w, dz), lambda dz: _translate(p2w, dz), heights, self.vise_open,
                             closed)
