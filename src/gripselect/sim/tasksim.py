@@ -371,7 +371,8 @@ def verify_task_steps(part, steps, gripper, vise, vise2world, density: float) ->
     run(0.3)
     final = part_pose()
     plan = np.asarray(clamp.part2world)
-    dp = float(np.linalg.norm((final[:3, :3] @ com + final[:3, 3]) - (plan[:3, :3] @ com + plan[:3, 3])))
+    delta = (final[:3, :3] @ com + final[:3, 3]) - (plan[:3, :3] @ com + plan[:3, 3])
+    dp = float(np.linalg.norm(delta))
     rel = plan[:3, :3].T @ final[:3, :3]
     angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2))))
     ok = dp <= POSITION_TOL_MM and angle <= ANGLE_TOL_DEG and bool(np.all(np.isfinite(final)))
