@@ -57,6 +57,7 @@ class TaskVerifyResult:
     ok : the part ended clamped within the tolerances.
     position_error_mm, angle_error_deg : the part's final pose against the plan's
         clamp step (its centre of mass; the rotation between the two).
+    offset_mm : where its centre of mass ended, less where the plan puts it (world, mm).
     max_slip_mm : the most the part moved in the hand while carried.
     steps : the steps played (their indices).  reason : why not, when not ok.
     sim_time_s, wall_time_s : simulated and real seconds.
@@ -71,9 +72,11 @@ class TaskVerifyResult:
     sim_time_s: float
     wall_time_s: float
     pieces: int
+    offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def to_dict(self) -> dict:
         return {"ok": self.ok, "position_error_mm": round(self.position_error_mm, 6),
+                "offset_mm": [round(float(x), 6) for x in self.offset_mm],
                 "angle_error_deg": round(self.angle_error_deg, 6), "max_slip_mm": round(self.max_slip_mm, 6),
                 "tolerance": {"position_mm": POSITION_TOL_MM, "angle_deg": ANGLE_TOL_DEG},
                 "steps": list(self.steps), "reason": self.reason, "sim_time_s": round(self.sim_time_s, 4),
@@ -380,7 +383,8 @@ def verify_task_steps(part, steps, gripper, vise, vise2world, density: float) ->
                             f"(tolerance {POSITION_TOL_MM:g} mm, {ANGLE_TOL_DEG:g}°)")
     return TaskVerifyResult(ok=ok, position_error_mm=dp, angle_error_deg=angle, max_slip_mm=state["slip"],
                             steps=tuple(s.index for s in played), reason=reason, sim_time_s=state["t"],
-                            wall_time_s=time.perf_counter() - t0, pieces=len(pieces))
+                            wall_time_s=time.perf_counter() - t0, pieces=len(pieces),
+                            offset_mm=tuple(float(x) for x in delta))
 
 
 def verify_task_file(part_path, task_path, *, units: str | None = None, solid: int | None = None,
