@@ -392,11 +392,12 @@ def task(
     common = dict(setup=setup, scoring=scoring, tolerances=tolerances, grasp_options=options, material=material,
                   density=density, posing="all", handover="geometry", handover_clearance=handover_clearance)
     if spec.verb == "GRASP":
-        base = run_plan(part, gripper=gripper if gripper is not None else (setup.gripper if setup else None), vise=None,
-                        rest_on=rest, expose=expose, suggest=False, **{**common, "setup": _no_vise(setup)})
-        if base.setup.gripper is None:
-            raise UsageError("GRASP needs a gripper (--gripper, or a setup that names one)")
-        return _grasp_task(spec, part, base, faces, tolerances, options, notes)
+        def grasp_plan(posing):
+            return run_plan(part, gripper=gripper if gripper is not None else (setup.gripper if setup else None),
+                            vise=None, rest_on=rest, expose=expose, suggest=False,
+                            **{**common, "setup": _no_vise(setup), "posing": posing})
+
+        return _grasp_task(spec, part, grasp_plan, faces, tolerances, options, notes)
 
     def base_plan(posing):
         return run_plan(part, gripper=gripper, vise=vise, rest_on=rest, expose=expose, suggest=False,
@@ -443,20 +444,29 @@ def _failure_summary(evals) -> str:
     return ", ".join(f"{n}× {c}" for c, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))) or "no candidates"
 
 
-def _grasp_task(spec, part, base, faces, tol, options, notes) -> TaskPlan:
+def _grasp_task(spec, part, base_plan, faces, tol, options, notes) -> TaskPlan:
     from .raycast import ray_caster
 
+    base = base_plan("auto")
     g = base.setup.gripper
+    if g is None:
+        raise UsageError("GRASP needs a gripper (--gripper, or a setup that names one)")
     ray = ray_caster(part) if spec.operation == "inspection" else None
-    chosen = None
-    refused: list[str] = []
-    for gr in _grasps_of(base, base.placement.rest):
-        cand = base.candidate(gr.candidate)
-        why = grip_operation_failure(spec, part, faces, cand, gr.pose, g, ray, tol) if spec.operation else None
-        if why is None:
-            chosen = gr
-            break
-        refused.append(f"grip #{gr.candidate}: {why[0]}: {why[1]}")
+
+    def first_serving(p):
+        refused: list[str] = []
+        for gr in _grasps_of(p, p.placement.rest):
+            cand = p.candidate(gr.candidate)
+            why = grip_operation_failure(spec, part, faces, cand, gr.pose, g, ray, tol) if spec.operation else None
+            if why is None:
+                return gr, refused
+            refused.append(f"grip #{gr.candidate}: {why[0]}: {why[1]}")
+        return None, refused
+
+    chosen, refused = first_serving(base)
+    if chosen is None and _pending(base):
+        base = base_plan("all")  # the best-first grips all fail: pose every one
+        chosen, refused = first_serving(base)
     label = _label(base.placement)
     if chosen is None:
         failures = []
