@@ -305,6 +305,9 @@ def test_grasp_for_painting_leaves_faces_free():
     assert t.status == "ok"
     assert [s.name for s in t.steps] == ["approach", "grasp", "lift", "hold"]
     assert not set(t.base.candidate(t.grasps[0].candidate).faces) & {"f2", "f5"}
+    doc = task_to_dict(t)
+    validate_task(doc)
+    assert doc["setup"]["vise"] is None and doc["clamp"] is None and doc["grasps"][0]["role"] == "pick"
     # painting every face a practical grip could use leaves none
     t2 = task(CUBE, "GRASP cube FOR painting f2 f3", gripper="cdws-gripper", rest_on="f4")
     assert t2.status == "no_sequence"
