@@ -369,3 +369,14 @@ def test_setup_file_names_devices_and_pose(tmp_path):
     # the vise stands where --vise-at says
     moved = run(["task", CUBE, CUBE_TASK, "--setup", str(cell), "--vise-at", "500,100", "--json"])
     assert json.loads(moved.stdout)["setup"]["vise2world"]["position"][:2] == [500.0, 100.0]
+
+
+def test_cli_needs_exactly_one_task(tmp_path):
+    f = tmp_path / "t.toml"
+    f.write_text('command = "GRASP part"\n')
+    for args in ([], [CUBE_TASK, "--task", str(f)]):
+        r = run(["task", CUBE, *args, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4"])
+        assert r.exit_code == 2 and "either as the second argument or with --task" in r.stderr
+    help_text = run(["task", "--help"]).stdout
+    for opt in ("--gripper", "--vise", "--setup", "--rest-on", "--json", "--output", "--html", "--moveit", "--task"):
+        assert opt in help_text
