@@ -620,8 +620,9 @@ def _transfer_task(spec, part, base_plan, faces, tol, options, notes, vise_at, a
         for sp in stable_poses(part, tol)[:MAX_PLACEMENTS]:
             if float(np.asarray(sp.down) @ start_down) > tol.cos_angular:
                 continue
+            # posing auto: every grip on small parts, the best first on big ones
             p = run_plan(part, gripper=g, vise=None, rest_on="all", stable=sp, expose=(), suggest=False,
-                         **{**common, "setup": _no_vise(base.setup)})
+                         **{**common, "setup": _no_vise(base.setup), "posing": "auto"})
             nodes.append(Node(len(nodes), sp.label, p.placement, sp.probability, p))
         dist = graph.distances(MAX_REGRASPS)
         for n_re in range(1, MAX_REGRASPS + 1):
