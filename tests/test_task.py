@@ -380,3 +380,9 @@ def test_cli_needs_exactly_one_task(tmp_path):
     help_text = run(["task", "--help"]).stdout
     for opt in ("--gripper", "--vise", "--setup", "--rest-on", "--json", "--output", "--html", "--moveit", "--task"):
         assert opt in help_text
+
+
+def test_cube_trial_pair_with_the_thesis_scoring():
+    t = task(CUBE, CUBE_TASK, gripper="cdws-gripper", vise="cdws-vise", rest_on="f4", scoring="seed")
+    assert t.status == "ok" and t.regrasps == 0
+    assert t.clamp.candidate == 1 and [g.candidate for g in t.grasps] == [2, 2]
