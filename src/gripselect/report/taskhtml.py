@@ -59,11 +59,19 @@ def task_view(t) -> dict:
         steps.append(item)
     lo, hi = part.vertices.min(axis=0), part.vertices.max(axis=0)
     size = float(np.max(hi - lo))
+    # the table under the stations: where the part goes and the vise, with a margin
+    xy = [np.asarray(s.part2world)[:2, 3] for s in t.steps] or [np.asarray(t.base.placement.part2world)[:2, 3]]
+    if t.vise2world is not None:
+        xy.append(np.asarray(t.vise2world)[:2, 3])
+    xy = np.asarray(xy)
+    margin = size + 100.0
+    table = [round(float(xy[:, 0].min() - margin), 3), round(float(xy[:, 0].max() + margin), 3),
+             round(float(xy[:, 1].min() - margin), 3), round(float(xy[:, 1].max() + margin), 3)]
     return {
         "part": {"name": part.name.strip(), "vertices": np.round(part.vertices, 4).tolist(),
                  "triangles": np.asarray(part.triangles).tolist()},
         "steps": steps,
-        "table_half": round(max(300.0, 3 * size) + (0 if t.vise2world is None else float(np.asarray(t.vise2world)[0, 3])), 3),
+        "table": table,
         "colours": {"part": "#8aa1b1", "gripper": "#e07b39", "vise": "#5b7553", "table": "#d9d4c7"},
     }
 
@@ -96,15 +104,16 @@ _JS = r"""
     var out = [mesh("part", { x: p.x, y: p.y, z: p.z, i: tris.map(function (t) { return t[0]; }),
                               j: tris.map(function (t) { return t[1]; }), k: tris.map(function (t) { return t[2]; }) },
                     V.colours.part, 1.0)];
-    var h = V.table_half;
-    out.push(mesh("table", { x: [-h, h, h, -h], y: [-h, -h, h, h], z: [0, 0, 0, 0], i: [0, 0], j: [1, 2], k: [2, 3] },
-                  V.colours.table, 0.35));
+    var T = V.table;
+    out.push(mesh("table", { x: [T[0], T[1], T[1], T[0]], y: [T[2], T[2], T[3], T[3]], z: [0, 0, 0, 0], i: [0, 0],
+                             j: [1, 2], k: [2, 3] }, V.colours.table, 0.35));
     if (s.vise) out.push(mesh("vise", s.vise, V.colours.vise, 0.55));
     if (s.gripper) out.push(mesh("gripper", s.gripper, V.colours.gripper, 0.6));
     return out;
   }
   var layout = { margin: { l: 0, r: 0, t: 0, b: 0 }, uirevision: "keep", showlegend: true,
-                 scene: { aspectmode: "data", xaxis: { title: "x mm" }, yaxis: { title: "y mm" }, zaxis: { title: "z mm" } } };
+                 scene: { aspectmode: "data", camera: { eye: { x: 0.9, y: -1.3, z: 0.8 } },
+                          xaxis: { title: "x mm" }, yaxis: { title: "y mm" }, zaxis: { title: "z mm" } } };
   function show(k) {
     k = Math.max(0, Math.min(V.steps.length - 1, k));
     var s = V.steps[k];
