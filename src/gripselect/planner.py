@@ -486,14 +486,25 @@ def plan(
                      "nothing unposed could beat the selection (--posing all poses every one)")
     posing_time = [0.0]
     posed = [0]
+    # a grip's poses do not depend on the vise: plans of this Part with the same gripper,
+    # pose on the table and options (the no_handover suggestions' other vises) share them
+    grip_key = ("grips", id(g), None if placement is None else np.asarray(placement.part2world).tobytes(), tolerances,
+                grasp_options, setup.density, setup.acceleration, geometry)
+    held, posed_grips = _memo(part, grip_key, lambda: (g, {}))
+    if held is not g:
+        posed_grips = {}
 
     def complete_grip(ev):
+        hit = posed_grips.get(ev.candidate)
+        if hit is not None:
+            return hit
         t = time.perf_counter()
         posed[0] += 1
         say("pose", f"posing grip #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_grip(part, by_id[ev.candidate], ev, g, placement, tolerances, load=load, options=grasp_options,
                         scene=scene, ray=ray)
         posing_time[0] += time.perf_counter() - t
+        posed_grips[ev.candidate] = out
         return out
 
     def complete_clamp(ev):
@@ -552,10 +563,15 @@ def plan(
         # the wrench-space metric, for comparison with the literature: for the chosen grasp
         from .mechanics import ferrari_canny
 
+        import dataclasses
+
         cand = by_id[selection.grip]
-        pose = grips[selection.grip - 1].poses[selection.grip_pose]
-        grips[selection.grip - 1].details["ferrari_canny_epsilon"] = ferrari_canny(
-            pose.patches, cand.contact2part, cand.width, part.centroid, g.friction, part.radius)
+        ev = grips[selection.grip - 1]
+        pose = ev.poses[selection.grip_pose]
+        eps = ferrari_canny(pose.patches, cand.contact2part, cand.width, part.centroid, g.friction, part.radius)
+        # a copy: the evaluation itself may be shared with another plan of this Part
+        grips = grips[:selection.grip - 1] + (dataclasses.replace(ev, details={**ev.details, "ferrari_canny_epsilon": eps}),) \
+            + grips[selection.grip:]
     if selection.status == "no_handover":
         if suggest:
             say("suggest", "no hand-over: trying the other built-in vises")
