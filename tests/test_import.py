@@ -14,7 +14,7 @@ assert "mujoco" not in sys.modules, "mujoco on import"
 p = gripselect.plan({CUBE!r}, gripper="cdws-gripper", vise="cdws-vise", rest_on="f4", expose=["S2"])
 assert (p.selection.clamp, p.selection.grip) == (1, 2)
 # (trimesh itself imports python-fcl when present; that one is cheap)
-heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("OCP", "mujoco", "coacd", "dask", "distributed", "plotly"))
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("OCP", "mujoco", "coacd", "dask", "distributed", "plotly", "matplotlib"))
 assert not heavy, heavy
 print("light")
 """

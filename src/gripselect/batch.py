@@ -855,10 +855,10 @@ def _dask_task(task: dict, limits: dict, cad: bool) -> dict:
 
 def _dask_pool(tasks: Sequence[dict], scheduler: str, limits: WorkerLimits, cad: bool) -> Iterator[tuple[dict, dict]]:
     """Run the tasks on a dask.distributed cluster; yield (task, reply) as each ends."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - a dependency
-        raise UsageError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    from .extras import require
+
+    distributed = require("distributed", "cluster", "batch --scheduler")
+    Client, as_completed = distributed.Client, distributed.as_completed
     try:
         client = Client(scheduler, timeout="30s")
     except Exception as exc:

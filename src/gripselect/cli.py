@@ -149,6 +149,9 @@ def plan(
                   "give the pose (--rest-on auto, a face or a direction)")
         _plan_every_pose(part, kwargs, as_json, output)
         return
+    from .extras import check_outputs
+
+    check_outputs(html=html is not None, png=png is not None, verify=verify)
     result = run_plan(part, rest_on=rest_on, **kwargs)
     doc = plan_to_dict(result)
     verification = None

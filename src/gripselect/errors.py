@@ -14,6 +14,7 @@ __all__ = [
     "SetupError",
     "UsageError",
     "LimitError",
+    "MissingExtraError",
 ]
 
 
@@ -48,3 +49,13 @@ class UsageError(GripselectError):
 
 class LimitError(GripselectError):
     """An input exceeds a configured limit (file size, face count, time or memory)."""
+
+
+class MissingExtraError(UsageError):
+    """An optional feature's library is not installed: the message names the pyproject
+    extra to install (``install gripselect[sim] for verify``)."""
+
+    def __init__(self, message: str, *, extra: str, feature: str):
+        self.extra = extra
+        self.feature = feature
+        super().__init__(message)

@@ -526,8 +526,13 @@ def _summary_html(plan) -> str:
 
 
 def html_report(plan, verification: Sequence | None = None) -> str:
-    """The whole report as one HTML document (str), with everything inlined."""
-    from plotly.offline import get_plotlyjs
+    """The whole report as one HTML document (str), with everything inlined.
+
+    Raises MissingExtraError without plotly (``install gripselect[report] for the HTML report``).
+    """
+    from ..extras import require
+
+    get_plotlyjs = require("plotly.offline", "report", "the HTML report").get_plotlyjs
 
     from .. import __version__
     from .jsonout import plan_to_dict
@@ -900,6 +905,9 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
     """
     import io
 
+    from ..extras import require
+
+    require("matplotlib", "report", "the PNG picture")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch

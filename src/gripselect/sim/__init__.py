@@ -50,6 +50,14 @@ class PlanFileError(GripselectError):
     gripselect plan, for another part, or without grasp poses."""
 
 
+def require_sim() -> None:
+    """Raises MissingExtraError ("install gripselect[sim] for verify") without MuJoCo or CoACD."""
+    from ..extras import require
+
+    require("mujoco", "sim", "verify")
+    require("coacd", "sim", "verify")
+
+
 _SIMS: OrderedDict = OrderedDict()
 _SIMS_KEPT = 4
 
@@ -131,6 +139,7 @@ def verify_plan(plan, top: int = 1, *, settings: SimSettings = DEFAULT_SETTINGS,
     """
     if top < 1:
         raise UsageError(f"top must be at least 1, found {top}")
+    require_sim()
     grasps = plan_grasps(plan, top)
     if not grasps:
         return []

@@ -358,7 +358,9 @@ def _flat(group, triangles, vertices, normals, areas) -> bool:
 
 
 def _coacd(vertices: np.ndarray, triangles: np.ndarray) -> list[np.ndarray]:
-    import coacd
+    from ..extras import require
+
+    coacd = require("coacd", "sim", "verify")
 
     coacd.set_log_level("error")
     mesh = coacd.Mesh(vertices, triangles)

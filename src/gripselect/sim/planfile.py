@@ -189,8 +189,9 @@ def verify_plan_file(part_path, plan_path, *, top: int = 1, units: str | None = 
 
     Returns the results and what was used (part, gripper, density, pose on the table)."""
     from ..readers import read_part
-    from . import default_placement, simulator
+    from . import default_placement, require_sim, simulator
 
+    require_sim()
     where = str(plan_path)
     doc = read_plan_file(plan_path)
     g = plan_gripper(doc, gripper, where)
