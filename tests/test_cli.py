@@ -86,9 +86,9 @@ def test_usage_errors_exit_2(tmp_path):
 
 
 def test_rest_on_direction_equals_face():
-    by_face = json.loads(run("plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--json").stdout)
+    by_face = json.loads(run("plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "--json").stdout)
     for spec in ("-x", "-1,0,0", "-2, 0, 0"):
-        by_dir = json.loads(run("plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", spec, "--json").stdout)
+        by_dir = json.loads(run("plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", spec, "--json").stdout)
         assert by_dir["selection"] == by_face["selection"]
         assert by_dir["setup"]["table_normal"] == [1.0, 0.0, 0.0]
 
@@ -101,7 +101,7 @@ def test_without_rest_on_no_orientation_filter():
 
 def test_output_file(tmp_path):
     out = tmp_path / "sub" / "plan.json"
-    r = run("plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "-o", out)
+    r = run("plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "-o", out)
     assert r.exit_code == 0
     validate(json.loads(out.read_text()))
     assert f"wrote {out}" in r.stdout.replace("\n", "")
@@ -131,7 +131,7 @@ def test_devices_lists_builtins():
 def test_console_script_entry_point():
     # the installed script, as a user runs it
     exe = Path(sys.executable).with_name("gripselect")
-    r = subprocess.run([str(exe), "plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2", "--json"],
+    r = subprocess.run([str(exe), "plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "--expose", "S2", "--json"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["selection"]["grip"]["candidate"] == 2

@@ -203,7 +203,7 @@ def test_png_clamp_view_of_a_small_part_in_a_big_vise(tmp_path):
 def test_cli_plan_html_png_and_demo(tmp_path, monkeypatch):
     runner = CliRunner()
     html, png = tmp_path / "r" / "cube.html", tmp_path / "r" / "cube.png"
-    r = runner.invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
+    r = runner.invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
                             "--html", str(html), "--png", str(png)])
     assert r.exit_code == 0, r.output
     assert html.stat().st_size > 1_000_000 and png.read_bytes()[:4] == b"\x89PNG"

@@ -46,7 +46,7 @@ def test_rest_on_all_plans_each_pose():
     assert len(plans) == 6
     assert [p.placement.probability for p in plans] == sorted((p.placement.probability for p in plans), reverse=True)
     # standing on a 30 × 12 end the part is 40 tall: the 30 mm pair is gripped at mid-height
-    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "all", "--json"])
+    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "all", "--json"])
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
     assert doc["schema"] == "gripselect.plans/1" and len(doc["plans"]) == 6
@@ -88,7 +88,7 @@ def test_shaft_gets_a_cylinder_grasp():
 
 
 def test_default_scorer_on_the_cube_trial_explains_itself():
-    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2", "--json"])
+    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "--expose", "S2", "--json"])
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
     assert doc["scoring"] == "default"

@@ -20,6 +20,9 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # plain click help: it wraps words and never cuts an option name or a path at 80
+    # columns (rich's help panels shorten them with "…")
+    rich_markup_mode=None,
     help="Choose where a parallel-jaw gripper grasps a part and how a vise clamps it, from its CAD model.",
 )
 
@@ -32,12 +35,37 @@ MAX_FILE_MB_HELP = "Refuse part files larger than this many MiB (default 512, or
 
 # options shared by plan and batch (one definition: the same flag, default and help)
 GRIPPER_OPT = typer.Option(None, "--gripper", "-g", help="Gripper: a built-in name (see `gripselect devices`) or a device file.")
-VISE_OPT = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a device file.")
+VISE_OPT = typer.Option(None, "--vise", "-V", help="Vise: a built-in name or a device file.")
 SETUP_OPT = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities.")
 APPROACH_STEP_OPT = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis.")
 TABLE_CLEARANCE_OPT = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table.")
 MAX_FACES_OPT = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP)
 MAX_FILE_MB_OPT = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP)
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        sys.stdout.write(f"gripselect {__version__}\n")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_show_version, is_eager=True,
+                                       help="Print gripselect's version and exit.")) -> None:
+    pass
+
+
+def _check_choices(material: Optional[str] = None, scoring: Optional[str] = None, posing: Optional[str] = None) -> None:
+    """Unknown option values fail before any work, with the nearest name ("did you mean")."""
+    from .devices import MATERIALS
+    from .score import SCORERS
+    from .suggest import check_choice
+
+    check_choice("material", material, sorted(MATERIALS))
+    check_choice("scoring", scoring, list(SCORERS))
+    check_choice("posing", posing, ["auto", "all", "best"])
 
 
 def _limits(max_faces: Optional[int], max_file_mb: Optional[float]):
@@ -131,8 +159,10 @@ def plan(
     posing: str = typer.Option("auto", "--posing", help="Which candidates get concrete poses: auto (all when few pass the coarse filters, else best first), all (every one: each lists its poses and failures) or best (best first, stop once nothing unposed can beat the selection; same selection, faster)."),
     max_faces: Optional[int] = MAX_FACES_OPT,
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="List every candidate (not only the best 20) and the seconds per stage."),
 ) -> None:
     """Plan the grip and the clamp for a part: the thesis' five stages, with every candidate's failures."""
+    _check_choices(material=material, scoring=scoring, posing=posing)
     from .planner import plan as run_plan
     from .poses import GraspOptions
     from .report.jsonout import dumps, plan_to_dict
@@ -180,7 +210,7 @@ def plan(
     else:
         from .report.table import print_plan
 
-        print_plan(result, _out)
+        print_plan(result, _out, verbose=verbose)
         if verification is not None:
             from .report.table import verification_table
 
@@ -256,6 +286,7 @@ def batch(
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
+    _check_choices(material=material, scoring=scoring, posing=posing)
     from rich.console import Console
 
     from .batch import Settings, WorkerLimits, run_batch, summary_tables
@@ -314,8 +345,6 @@ def verify(
 @_guard
 def devices(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
     """List the built-in grippers and vises."""
-    from rich.table import Table
-
     from .devices import builtin_devices, load_device
 
     rows = []
@@ -325,18 +354,9 @@ def devices(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -
     if as_json:
         sys.stdout.write(json.dumps([d.summary() for d in rows], indent=2) + "\n")
         return
-    t = Table(title="built-in devices")
-    for col in ("name", "kind", "opening mm", "contact mm", "force N", "description"):
-        t.add_column(col)
-    for d in rows:
-        if d.kind == "gripper":
-            contact = f"pad {d.pad_width:g} × {d.pad_height:g}"
-            force = f"{d.grip_force:g}"
-        else:
-            contact = f"jaw {d.jaw_width:g} × {d.jaw_height:g}"
-            force = f"{d.clamp_force:g}"
-        t.add_row(d.name, d.kind, f"{d.min_opening:g}–{d.max_opening:g}", contact, force, d.description)
-    _out.print(t)
+    from .report.table import devices_table
+
+    _out.print(devices_table(rows, _out.width))
 
 
 @app.command()

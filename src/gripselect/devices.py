@@ -399,8 +399,10 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
         if base is not None and not path.is_absolute():
             path = base / path
         if not path.exists():
+            from .suggest import did_you_mean
+
             raise DeviceError(
-                f"no device {spec_s!r}: not a built-in ({', '.join(builtins)}) and no such file"
+                f"no device {spec_s!r}{did_you_mean(spec_s, builtins)}: not a built-in ({', '.join(builtins)}) and no such file"
             )
     data = _read_toml(path)
     kind = data.get("kind")

@@ -75,12 +75,32 @@ def faces_to_list(part) -> list[dict]:
     return out
 
 
+#: what an evaluation's ``status`` means, in words (terminal, HTML)
+STATUS_TEXT = {
+    "practical": "practical",
+    "failed": "failed",
+    "not_evaluated": "not evaluated (best-first stopped)",
+}
+
+
+def evaluation_status(e: Evaluation) -> str:
+    """``practical``, ``failed`` (a filter failed) or ``not_evaluated`` (it passed the
+    coarse filters, and best-first posing stopped before posing it: neither practical
+    nor a failure)."""
+    if e.failures:
+        return "failed"
+    if e.pending:
+        return "not_evaluated"
+    return "practical"
+
+
 def _evaluation(e: Evaluation | None, score) -> dict | None:
     if e is None:
         return None
     out = {
         "device": e.device,
         "practical": e.practical,
+        "status": evaluation_status(e),
         "failures": [f.to_dict() for f in e.failures],
         "checks": list(e.checks),
         "score": _r(score.value) if score is not None else None,

@@ -7,9 +7,12 @@ from rich.console import Console, Group
 from rich.table import Table
 from rich.text import Text
 
-__all__ = ["stage_rows", "stage_table", "candidate_table", "inspect_table", "print_plan", "print_inspect"]
+__all__ = ["stage_rows", "stage_table", "candidate_table", "devices_table", "inspect_table", "print_plan",
+           "print_inspect", "NOT_EVALUATED"]
 
 _MAX_LISTED = 12
+#: how an unposed candidate (best-first posing stopped before it) is shown: never as a failure
+NOT_EVALUATED = "not evaluated (best-first stopped)"
 
 
 def _counts_line(counts: dict) -> str:
@@ -46,12 +49,17 @@ def stage_rows(plan) -> list[tuple[str, str]]:
             filt.append(f"{label} not filtered (no device)")
             continue
         by_code: dict[str, list[int]] = {}
+        unposed = []
         for e in evals:
             for code in e.codes:
                 by_code.setdefault(code, []).append(e.candidate)
-        if not by_code:
+            if e.pending:
+                unposed.append(e.candidate)
+        if not by_code and not unposed:
             filt.append(f"{label} all practical")
-        for code, ids in by_code.items():
+        elif not by_code:
+            filt.append(f"{label} no failures among those evaluated")
+        for code, ids in list(by_code.items()) + ([(NOT_EVALUATED, unposed)] if unposed else []):
             shown = ",".join(str(i) for i in ids[:_MAX_LISTED]) + ("…" if len(ids) > _MAX_LISTED else "")
             from ..constraints import SEED_CODES
 
@@ -74,66 +82,139 @@ def stage_rows(plan) -> list[tuple[str, str]]:
 
 def stage_table(plan) -> Table:
     t = Table(title=f"gripselect: {plan.part.name}", box=box.SIMPLE_HEAVY, show_lines=True)
-    t.add_column("OPERATION", style="bold")
+    t.add_column("OPERATION", style="bold", no_wrap=True)
     t.add_column(plan.part.name.upper() or "PART")
     for op, text in stage_rows(plan):
         t.add_row(op, text)
     return t
 
 
+def _order(plan, scores, grips, clamps) -> list:
+    """Candidates best first: practical (by score), then not evaluated (by the upper
+    bound of their score), then failed (by id)."""
+    def rank(c):
+        evs = [e for e in (grips.get(c.id), clamps.get(c.id)) if e is not None]
+        if not evs:
+            return (3, 0.0, c.id)
+        main = evs[0]
+        if main.practical:
+            return (0, -scores[c.id].value, c.id)
+        if main.pending:
+            return (1, -float(scores[c.id].breakdown.get("upper_bound", 0.0)), c.id)
+        return (2, -scores[c.id].value, c.id)
+
+    return sorted(plan.candidates, key=rank)
+
+
+def _verdict(role: str, e, selected: bool) -> Text:
+    """``grip: ok``, ``clamp: shallow_clamp, collision_part``, ``grip: not evaluated
+    (best-first stopped)``: whole codes (the deciding one first), wrapped between words."""
+    t = Text(f"{role}: ", style="dim")
+    if e is None:
+        return t.append("-", style="dim")
+    if e.practical:
+        t.append("ok", style="green")
+    elif e.pending:
+        t.append(NOT_EVALUATED, style="yellow")
+    else:
+        t.append(", ".join(e.codes), style="red")
+    if selected:
+        t.append(" ◀ selected", style="bold")
+    return t
+
+
 def candidate_table(plan, limit: int = 20) -> Table:
-    t = Table(title="candidates (best grip first)", box=box.SIMPLE)
-    for col, kw in (("#", {"justify": "right"}), ("faces", {}), ("kind", {}), ("width mm", {"justify": "right"}),
-                    ("axis", {}), ("score", {"justify": "right"}), ("grip", {}), ("clamp", {})):
-        t.add_column(col, **kw)
+    """The candidates, best first, at most ``limit`` rows (all with limit=None).
+
+    Nothing is cut at 80 columns: ids, faces, widths, axes and scores do not wrap, and
+    the verdict column wraps only between whole failure codes."""
+    t = Table(title="candidates (best first)", box=box.SIMPLE, padding=(0, 1), collapse_padding=True)
+    t.add_column("#", justify="right", no_wrap=True)
+    t.add_column("faces / kind", no_wrap=True)
+    t.add_column("width mm", justify="right", no_wrap=True)
+    t.add_column("axis", no_wrap=True)
+    t.add_column("score", justify="right", no_wrap=True)
+    t.add_column("grip / clamp", min_width=24, ratio=1, overflow="fold")
     scores = plan.grip_scores if plan.grips is not None else plan.clamp_scores
     grips = {e.candidate: e for e in plan.grips} if plan.grips is not None else {}
     clamps = {e.candidate: e for e in plan.clamps} if plan.clamps is not None else {}
-    order = sorted(plan.candidates, key=lambda c: (not (grips.get(c.id) or clamps.get(c.id)).practical if (grips or clamps) else 0,
-                                                   -scores[c.id].value, c.id))
+    order = _order(plan, scores, grips, clamps)
     sel = plan.selection
-
-    def verdict(e):
-        if e is None:
-            return Text("-", style="dim")
-        if e.practical:
-            return Text("ok", style="green")
-        return Text(", ".join(e.codes), style="red")
-
-    for c in order[:limit]:
-        mark = ""
-        if c.id == sel.grip:
-            mark += " ◀grip"
-        if c.id == sel.clamp:
-            mark += " ◀clamp"
-        ax = _axis_text(c.axis)
-        t.add_row(str(c.id), f"{c.faces[0]} & {c.faces[1]}{mark}", c.kind, f"{c.width:.2f}", ax,
-                  f"{scores[c.id].value:.4g}", verdict(grips.get(c.id)), verdict(clamps.get(c.id)))
-    if len(order) > limit:
-        t.caption = f"{len(order) - limit} more candidates in the JSON output (--json)"
+    shown = order if limit is None else order[:limit]
+    for c in shown:
+        verdict = Text()
+        if plan.grips is not None:
+            verdict.append_text(_verdict("grip", grips.get(c.id), c.id == sel.grip))
+        if plan.clamps is not None:
+            if plan.grips is not None:
+                verdict.append("\n")
+            verdict.append_text(_verdict("clamp", clamps.get(c.id), c.id == sel.clamp))
+        main = grips.get(c.id) or clamps.get(c.id)
+        score = "-" if main is not None and main.pending else f"{scores[c.id].value:.4g}"
+        t.add_row(str(c.id), f"{c.faces[0]} & {c.faces[1]}\n{c.kind}", f"{c.width:.2f}", _axis_text(c.axis),
+                  score, verdict)
+    if len(order) > len(shown):
+        t.caption = f"{len(order) - len(shown)} more candidates: -v lists all; --json has everything"
     return t
 
 
 def _axis_text(axis) -> str:
-    """'+x', '-y' for an axis along a coordinate axis, else '(0.71, 0.71, 0)'."""
+    """'+x', '-y' for an axis along a coordinate axis, else '(.71,.71,0)' (no spaces:
+    it never wraps)."""
     import numpy as np
 
     a = np.asarray(axis, dtype=float)
     k = int(np.argmax(np.abs(a)))
     if abs(abs(a[k]) - 1.0) < 1e-9:
         return ("+" if a[k] > 0 else "-") + "xyz"[k]
-    return "(" + ", ".join(f"{x:.2g}" for x in a) + ")"
+
+    def short(x):
+        s = f"{x:.2f}".rstrip("0").rstrip(".")
+        s = s.replace("0.", ".", 1) if s.startswith(("0.", "-0.")) else s
+        return "0" if s in ("", "-0", "-", ".") else s
+
+    return "(" + ",".join(short(x) for x in a) + ")"
 
 
-def print_plan(plan, console: Console | None = None) -> None:
+def print_plan(plan, console: Console | None = None, *, verbose: bool = False) -> None:
+    """The stage table, the candidates (the best 20; every one with ``verbose``, then also
+    the seconds per stage), the selection's reasons and the notes."""
     console = console or Console()
     console.print(stage_table(plan))
     if plan.candidates:
-        console.print(candidate_table(plan))
+        console.print(candidate_table(plan, limit=None if verbose else 20))
+    if verbose and plan.timings:
+        console.print("seconds per stage: " + ", ".join(f"{k} {v:.3g}" for k, v in plan.timings.items()),
+                      markup=False, highlight=False)
     for reason in plan.selection.reasons:
         console.print(f"  {reason}")
     for note in plan.notes:
         console.print(Text(f"note: {note}", style="yellow"))
+
+
+def devices_table(devices, width: int = 80):
+    """The built-in devices (a list of Gripper / Vise): a table whose names are never cut
+    (they are what the user types), and the descriptions, under the table when the
+    console is narrower than 120 columns.  Returns a renderable."""
+    wide = width >= 120
+    t = Table(title="built-in devices", box=box.SIMPLE_HEAVY)
+    t.add_column("name", no_wrap=True, style="bold")
+    t.add_column("kind", no_wrap=True)
+    t.add_column("opening mm", no_wrap=True)
+    t.add_column("contact mm")
+    t.add_column("force N", justify="right", no_wrap=True)
+    if wide:
+        t.add_column("description", ratio=1)
+    notes = []
+    for d in devices:
+        if d.kind == "gripper":
+            contact, force = f"pad {d.pad_width:g} × {d.pad_height:g}", f"{d.grip_force:g}"
+        else:
+            contact, force = f"jaw {d.jaw_width:g} × {d.jaw_height:g}", f"{d.clamp_force:g}"
+        row = [d.name, d.kind, f"{d.min_opening:g}–{d.max_opening:g}", contact, force]
+        t.add_row(*row, *([d.description] if wide else []))
+        notes.append(Text.assemble((d.name, "bold"), f": {d.description}"))
+    return t if wide else Group(t, *notes)
 
 
 def inspect_table(part) -> Table:
