@@ -129,7 +129,7 @@ def test_centre_of_mass_outside_the_hull_is_an_error_not_a_hang():
 
     part = parse_flat(box(4, 3, 2), units="mm")
     mass = part.mass
-    outside = replace(part, mass=MassProperties(volume=mass.volume, centroid=np.array([10.0, 1.5, 1.0]),
+    outside = replace(part, mass_properties=MassProperties(volume=mass.volume, centroid=np.array([10.0, 1.5, 1.0]),
                                                 inertia=mass.inertia, exact=mass.exact))
     with pytest.raises(ReadError, match=r"centre of mass \(10, 1\.5, 1\) mm lies outside the convex hull of its mesh"):
         stable_poses(outside)

@@ -15,6 +15,7 @@ from .errors import (
     DeviceError,
     GripselectError,
     LimitError,
+    MissingExtraError,
     ReadError,
     SetupError,
     UsageError,
@@ -35,6 +36,9 @@ __all__ = [
     "SetupError",
     "UsageError",
     "LimitError",
+    "MissingExtraError",
+    "Selected",
+    "part_from_object",
     "load_gripper",
     "load_vise",
     "load_setup",
@@ -43,16 +47,16 @@ __all__ = [
 
 def __getattr__(name: str):
     # heavier submodules load on first use
-    if name in ("plan", "Plan"):
+    if name in ("plan", "Plan", "Selected"):
         # the module is planner.py, not plan.py: a submodule named like the function
         # would replace the function in this namespace once imported
         from . import planner
 
         return getattr(planner, name)
-    if name == "read_part":
-        from .readers import read_part
+    if name in ("read_part", "part_from_object"):
+        from . import readers
 
-        return read_part
+        return getattr(readers, name)
     if name == "Part":
         from .part import Part
 
@@ -62,3 +66,9 @@ def __getattr__(name: str):
 
         return getattr(devices, name)
     raise AttributeError(f"module 'gripselect' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    # the public API, with the lazily loaded names (plan, read_part, …), so that dir()
+    # and completion show them
+    return sorted(__all__)

@@ -79,6 +79,11 @@ class Candidate:
     def name(self) -> str:
         return f"{self.faces[0]} & {self.faces[1]}"
 
+    def __repr__(self) -> str:
+        ax = ", ".join(f"{x:.3g}" for x in np.asarray(self.axis).ravel())
+        return (f"<Candidate #{self.id} {self.name} {self.kind}, width {self.width:.4g} mm, axis ({ax}), "
+                f"overlap {self.overlap_area:.4g} mm²>")
+
     def overlap_loops(self) -> list[list[list[float]]]:
         """The overlap's boundary loops as 3-D points (mm) in the part frame, mid-plane."""
         loops = []

@@ -77,6 +77,14 @@ class Face:
     convex: bool | None = None
     edges: tuple[str, ...] = ()
 
+    def __repr__(self) -> str:
+        def v(a):
+            return "(" + ", ".join(f"{x:.3g}" for x in np.asarray(a).ravel()) + ")"
+
+        geo = (f", normal {v(self.normal)}" if self.normal is not None else
+               f", axis {v(self.axis)}, radius {self.radius:.4g} mm" if self.axis is not None and self.radius is not None else "")
+        return f"<Face {self.name} {self.surface_type} {self.label}, area {self.area:.4g} mm²{geo}>"
+
     def __post_init__(self) -> None:
         if self.kind not in FACE_KINDS:
             raise ValueError(f"face {self.name}: kind {self.kind!r} is not one of {FACE_KINDS}")
@@ -176,6 +184,37 @@ class MassProperties:
     inertia: np.ndarray
     exact: bool
 
+    def mass(self, density: float | str) -> float:
+        """The mass in kg at ``density``: kg/m³ (7850) or a material name (``steel``, see
+        :data:`gripselect.devices.MATERIALS`).
+
+        Raises UsageError for a density that is not a positive finite number or an
+        unknown material."""
+        return self.volume * 1e-9 * _density(density)
+
+    __call__ = mass  # part.mass(7850): part.mass is this object
+
+    def __repr__(self) -> str:
+        c = ", ".join(f"{x:.4g}" for x in np.asarray(self.centroid).ravel())
+        return f"<MassProperties volume {self.volume:.6g} mm³, centroid ({c}) mm, {'exact' if self.exact else 'from the mesh'}>"
+
+
+def _density(density) -> float:
+    """kg/m³ from a number or a material name; UsageError otherwise."""
+    from .errors import UsageError
+
+    if isinstance(density, str):
+        from .devices import MATERIALS
+        from .suggest import did_you_mean
+
+        if density not in MATERIALS:
+            raise UsageError(f"unknown material {density!r}{did_you_mean(density, MATERIALS)}; "
+                             f"known: {', '.join(sorted(MATERIALS))}")
+        return float(MATERIALS[density])
+    if isinstance(density, bool) or not isinstance(density, (int, float)) or not math.isfinite(density) or density <= 0:
+        raise UsageError(f"density must be a positive number of kg/m³ or a material name, found {density!r}")
+    return float(density)
+
 
 def mass_from_mesh(vertices: np.ndarray, triangles: np.ndarray) -> MassProperties:
     """Volume, centroid and inertia of a closed, outward-oriented triangle mesh.
@@ -212,7 +251,10 @@ class Part:
     faces : every face, in the source's order.
     vertices : (n, 3) float mm, mesh vertices.  triangles : (m, 3) int, outward-oriented.
     triangle_face : (m,) int, the index of the face each triangle belongs to.
-    mass : volume, centroid, inertia.
+    mass_properties : volume, centroid, inertia (:class:`MassProperties`, per unit density).
+    mass : the same object, callable: ``part.mass(7850)`` or ``part.mass("steel")`` is
+        the mass in kg (``part.mass.volume`` also still works).
+    trimesh : the boundary as a ``trimesh.Trimesh``.
     entities : maps every nameable entity (faces, surfaces, edges, loops, regions) to the
         names of the faces it touches; used to resolve ``--expose`` and ``--rest-on``.
     warnings : what the reader repaired or approximated.
@@ -227,7 +269,7 @@ class Part:
     vertices: np.ndarray
     triangles: np.ndarray
     triangle_face: np.ndarray
-    mass: MassProperties
+    mass_properties: MassProperties
     entities: Mapping[str, tuple[str, ...]]
     warnings: tuple[str, ...] = ()
     meta: Mapping[str, object] = field(default_factory=dict)
@@ -255,14 +297,27 @@ class Part:
 
     # -- derived geometry -------------------------------------------------------------
     @property
+    def mass(self) -> MassProperties:
+        """The mass properties, callable for kg: ``part.mass(density)`` with density in
+        kg/m³ or a material name returns kg; ``part.mass.volume`` etc. are
+        :attr:`mass_properties`' fields."""
+        return self.mass_properties
+
+    @property
     def volume(self) -> float:
         """mm³"""
-        return self.mass.volume
+        return self.mass_properties.volume
 
     @property
     def centroid(self) -> np.ndarray:
         """(3,) mm, the centre of volume."""
-        return self.mass.centroid
+        return self.mass_properties.centroid
+
+    def __repr__(self) -> str:
+        planar = len(self.planar_faces)
+        size = " × ".join(f"{x:.4g}" for x in self.bounds[1] - self.bounds[0])
+        return (f"<gripselect.Part {self.name!r} ({self.format}, {self.units}): {len(self.faces)} faces "
+                f"({planar} planar), {len(self.triangles)} triangles, {size} mm, volume {self.volume:.6g} mm³>")
 
     @cached_property
     def bounds(self) -> np.ndarray:
@@ -328,7 +383,7 @@ class Part:
             "volume_mm3": self.volume,
             "centroid_mm": self.centroid.tolist(),
             "bounds_mm": self.bounds.tolist(),
-            "mass_exact": self.mass.exact,
+            "mass_exact": self.mass_properties.exact,
             "warnings": list(self.warnings),
         }
 
@@ -415,7 +470,7 @@ def make_part(
         vertices=readonly(vertices),
         triangles=readonly(triangles),
         triangle_face=readonly(triangle_face),
-        mass=mass,
+        mass_properties=mass,
         entities=ents,
         warnings=tuple(warnings),
         meta=dict(meta or {}),

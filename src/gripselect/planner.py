@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 from .constraints import Evaluation, coarse_clamps, coarse_grips, part_mass, pose_clamp, pose_grip
 from .devices import Gripper, Setup, Vise, load_gripper, load_vise, MATERIALS
@@ -27,7 +27,7 @@ from .select import Ranking, Selection, select
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 from .world import Placement, place
 
-__all__ = ["Plan", "plan", "plan_all", "STAGES"]
+__all__ = ["Plan", "Selected", "plan", "plan_all", "STAGES"]
 
 STAGES = ("read", "faces", "extract", "filter", "score", "select")
 POSING = ("auto", "all", "best")
@@ -38,6 +38,19 @@ LARGE_PART_FACES = 500
 #: with posing="auto", every candidate is posed when at most this many evaluations
 #: (grips + clamps) pass the coarse filters
 AUTO_POSE_ALL = 60
+
+
+class Selected(NamedTuple):
+    """The selected grip or clamp: its :class:`Candidate` and its chosen pose (a
+    :class:`~gripselect.poses.GraspPose` or :class:`~gripselect.poses.ClampPose`; None
+    when the plan was made without poses, ``geometry=False``)."""
+
+    candidate: Candidate
+    pose: object | None
+
+    def __repr__(self) -> str:
+        c = self.candidate
+        return f"<Selected #{c.id} {c.faces[0]} & {c.faces[1]}, {c.width:.4g} mm, pose {'none' if self.pose is None else 'set'}>"
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +84,33 @@ class Plan:
     @property
     def feasible(self) -> bool:
         return self.selection.status == "ok"
+
+    def _selected(self, cid, evals, index) -> Selected | None:
+        if cid is None or evals is None:
+            return None
+        ev = next(e for e in evals if e.candidate == cid)
+        return Selected(self.candidate(cid), ev.poses[index] if index is not None and ev.poses else None)
+
+    @property
+    def selected_grip(self) -> Selected | None:
+        """The selected grip: ``(candidate, pose)`` (a :class:`Selected`), or None when
+        no grip was selected (no gripper, or nothing feasible)."""
+        return self._selected(self.selection.grip, self.grips, self.selection.grip_pose)
+
+    @property
+    def selected_clamp(self) -> Selected | None:
+        """The selected clamp: ``(candidate, pose)`` (a :class:`Selected`), or None when
+        no clamp was selected (no vise, or nothing feasible)."""
+        return self._selected(self.selection.clamp, self.clamps, self.selection.clamp_pose)
+
+    def __repr__(self) -> str:
+        sel = self.selection
+        parts = [f"part {self.part.name!r}", f"{len(self.candidates)} candidates", f"status {sel.status}"]
+        if sel.grip is not None:
+            parts.append(f"grip #{sel.grip}")
+        if sel.clamp is not None:
+            parts.append(f"clamp #{sel.clamp}")
+        return f"<gripselect.Plan({', '.join(parts)})>"
 
 
 def _interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluation, gripper, vise):
@@ -153,8 +193,31 @@ def _device(value, loader):
     return loader(value)
 
 
+def _as_part(part, units, solid, tolerances, limits, timings: dict) -> Part:
+    """``plan()``'s part: a Part as it is; a path read; a trimesh.Trimesh, an OCP
+    TopoDS_Shape or an object with a ``.wrapped`` one converted
+    (:func:`gripselect.readers.part_from_object`).  Sets timings read and faces."""
+    if isinstance(part, Part):
+        timings["read"] = timings["faces"] = 0.0
+        return part
+    t0 = time.perf_counter()
+    if isinstance(part, (str, Path)) or hasattr(part, "__fspath__"):
+        from .readers import read_part
+
+        part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
+    else:
+        from .readers import part_from_object
+
+        part = part_from_object(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
+    total = time.perf_counter() - t0
+    inner = dict(part.meta.get("timings", {}))
+    timings["read"] = inner.get("read", total - inner.get("faces", 0.0))
+    timings["faces"] = inner.get("faces", 0.0)
+    return part
+
+
 def plan(
-    part: Part | str | Path,
+    part,
     *,
     gripper: Gripper | str | None = None,
     vise: Vise | str | None = None,
@@ -175,7 +238,9 @@ def plan(
 ) -> Plan:
     """Plan the grip and the clamp for a part.
 
-    part : a :class:`Part` or a path to any supported file.
+    part : a :class:`Part`, a path to any supported file, a ``trimesh.Trimesh``, an OCP
+        ``TopoDS_Shape`` or an object with a ``.wrapped`` one (build123d, CadQuery);
+        in-memory models are in mm unless ``units`` says otherwise.
     gripper, vise : device objects, built-in names or device-file paths; either may be
         None (then only the other is planned).  A ``setup`` (object or setup-file path)
         supplies devices, pose and exposed entities; explicit arguments override it.
@@ -199,6 +264,14 @@ def plan(
         first and stops once no unposed candidate could beat the selection (the same
         selection, far fewer poses on big parts); ``auto`` (default) is ``all`` up to
         AUTO_POSE_ALL evaluations, else ``best``.
+
+    Returns a :class:`Plan`: every candidate's evaluation per device, the scores, and
+    the selection (``plan.selected_grip`` / ``plan.selected_clamp``).
+
+    Raises UsageError for arguments that do not fit together (no device, an unknown
+    scoring, posing or material, a part object of another type); ReadError for a part
+    that cannot be read; DeviceError for a bad device; SetupError for a rest pose or
+    exposed entity the part does not have; LimitError past the reading limits.
     """
     from .devices import load_setup
 
@@ -228,17 +301,7 @@ def plan(
                   position_mm=base.position_mm, material=mat, density=dens,
                   acceleration=base.acceleration, path=base.path)
 
-    if not isinstance(part, Part):
-        from .readers import read_part
-
-        t0 = time.perf_counter()
-        part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
-        total = time.perf_counter() - t0
-        inner = dict(part.meta.get("timings", {}))
-        timings["read"] = inner.get("read", total - inner.get("faces", 0.0))
-        timings["faces"] = inner.get("faces", 0.0)
-    else:
-        timings["read"] = timings["faces"] = 0.0
+    part = _as_part(part, units, solid, tolerances, limits, timings)
 
     placement = None
     if rest is None:
@@ -358,14 +421,9 @@ def plan(
 
 def plan_all(part: Part | str | Path, **kwargs) -> list[Plan]:
     """One plan per stable resting pose of the part (``--rest-on all``), most probable first."""
-    from .readers import read_part
     from .world import stable_poses
 
     kwargs.pop("rest_on", None)
     tolerances = kwargs.get("tolerances", DEFAULT_TOLERANCES)
-    if not isinstance(part, Part):
-        part = read_part(part, units=kwargs.pop("units", None), solid=kwargs.pop("solid", None), tolerances=tolerances,
-                         limits=kwargs.pop("limits", None))
-    else:
-        kwargs.pop("units", None), kwargs.pop("solid", None), kwargs.pop("limits", None)
+    part = _as_part(part, kwargs.pop("units", None), kwargs.pop("solid", None), tolerances, kwargs.pop("limits", None), {})
     return [plan(part, rest_on="all", stable=sp, **kwargs) for sp in stable_poses(part, tolerances)]

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ReadError
 from ..limits import Limits, check_file_size, resolve_limits
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["read_part", "FORMATS", "format_of"]
+__all__ = ["read_part", "part_from_object", "FORMATS", "format_of"]
 
 #: suffix → format name
 FORMATS = {
@@ -89,3 +91,98 @@ def read_part(
 
     return read_mesh(p, fmt=fmt, units=units or "mm", solid=solid, tolerances=tolerances, max_faces=max_faces,
                      max_triangles=lim.active("max_triangles"))
+
+
+def _ocp_shape(obj):
+    """The OCP TopoDS_Shape of ``obj`` (itself, or its ``.wrapped``), else None; never
+    imports OCP for an object that does not come from it."""
+    for cand in (obj, getattr(obj, "wrapped", None)):
+        if cand is not None and type(cand).__module__.split(".")[0] == "OCP":
+            from OCP.TopoDS import TopoDS_Shape
+
+            if isinstance(cand, TopoDS_Shape):
+                return cand
+    return None
+
+
+def part_from_object(
+    obj,
+    *,
+    units: str | None = None,
+    solid: int | None = None,
+    name: str | None = None,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+    limits: Limits | None = None,
+):
+    """A :class:`~gripselect.part.Part` (mm) from an in-memory model.
+
+    obj : a ``trimesh.Trimesh`` (a closed mesh), an OCP ``TopoDS_Shape`` (a solid, or a
+        compound holding solids), or any object whose ``.wrapped`` is one (build123d
+        and CadQuery shapes).
+    units : the unit of the object's coordinates (default mm, as in build123d,
+        CadQuery and trimesh).
+    solid : which solid (1-based) of a shape holding several.
+    name : the part's name (default: the mesh's ``metadata["name"]``, else ``mesh``
+        or ``shape``).
+
+    Returns the Part, with the same faces, checks and warnings as reading the model
+    from a file.
+    Raises UsageError for an object of another type; ReadError for a model that is not
+    one closed solid (or OCCT fails on it); LimitError past ``limits``' face count.
+    """
+    import time
+
+    from ..errors import UsageError
+
+    lim = resolve_limits(limits)
+    max_faces = lim.active("max_faces")
+    shape = _ocp_shape(obj)
+    if shape is not None:
+        from . import step
+
+        label = name or "shape"
+        src = f"<{label}>"
+        want = None
+        if units is not None:
+            want = step._unit_name(units)
+            if want is None:
+                raise ReadError(f"unknown units {units!r}; expected one of {', '.join(step.UNIT_MM)}", path=src)
+        if shape.IsNull():
+            raise ReadError("expected a solid, found a null shape", path=src)
+        try:
+            return step._build(shape, None, [], [], p=Path(label), src=src, fmt="brep", units=units, want_unit=want,
+                               solid=solid, tolerances=tolerances, t0=time.perf_counter(), max_faces=max_faces)
+        except Exception as exc:
+            if not type(exc).__module__.startswith("OCP"):
+                raise
+            raise ReadError(f"OCCT failed on the shape ({type(exc).__name__}: {exc}); expected a valid solid",
+                            path=src) from None
+    if type(obj).__module__.split(".")[0] == "trimesh":
+        import trimesh
+
+        if isinstance(obj, trimesh.Trimesh):
+            from .flatfile import UNIT_SCALE
+            from .mesh import part_from_mesh
+
+            label = name or str((obj.metadata or {}).get("name") or "mesh")
+            src = f"<{label}>"
+            u = units or "mm"
+            if u not in UNIT_SCALE:
+                raise ReadError(f"unknown units {u!r}; expected one of {', '.join(UNIT_SCALE)}", path=src)
+            if solid not in (None, 1):
+                raise ReadError(f"solid={solid}: a trimesh.Trimesh is read as one solid", path=src)
+            if lim.active("max_triangles"):
+                from ..limits import check_count
+
+                check_count(src, "max_triangles", len(obj.faces), lim.active("max_triangles"), "in the mesh")
+            V = np.asarray(obj.vertices, dtype=float) * UNIT_SCALE[u]
+            part = part_from_mesh(V, np.asarray(obj.faces), name=label, source=src, format="mesh", units=u,
+                                  tolerances=tolerances)
+            if max_faces:
+                from ..limits import check_count
+
+                check_count(src, "max_faces", len(part.faces), max_faces, "regions of the mesh")
+            return part
+    raise UsageError(
+        f"expected a part: a file path, a gripselect Part, a trimesh.Trimesh, an OCP TopoDS_Shape or an object "
+        f"with a .wrapped OCP shape (build123d, CadQuery); found {type(obj).__module__}.{type(obj).__qualname__}")

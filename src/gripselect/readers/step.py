@@ -488,7 +488,7 @@ def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str],
 
 def _freeze(part: Part) -> None:
     """Make the arrays of an unpickled part read-only again."""
-    for arr in (part.vertices, part.triangles, part.triangle_face, part.mass.centroid, part.mass.inertia):
+    for arr in (part.vertices, part.triangles, part.triangle_face, part.mass_properties.centroid, part.mass_properties.inertia):
         arr.flags.writeable = False
     for f in part.faces:
         for arr in (*f.loops, f.centroid, f.normal, f.axis, f.origin):
