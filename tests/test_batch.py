@@ -136,11 +136,10 @@ def test_batch_every_part_gets_a_record_and_a_rerun_skips(tmp_path, faults):
     assert by_name["hang.flat"]["error_type"] == "LimitError" and "4 s" in by_name["hang.flat"]["error"]
     assert by_name["hang.flat"]["seconds"] >= 4
     assert by_name["segv.flat"]["error_type"] == "SIGSEGV"
-    ok = by_name["good.flat"]["plan"]
-    assert ok["schema"] == "gripselect.plan/1" and ok["selection"]["status"] == "ok"
-    from gripselect.report import validate
-
-    validate(ok)
+    ok = by_name["good.flat"]["plan"]  # compact by default (--full keeps the plan/1 document)
+    assert ok["schema"] == "gripselect.plan-summary/1" and ok["selection"]["status"] == "ok"
+    assert ok["selection"]["grip"]["pose"]["gripper2world"]["matrix"]
+    assert by_name["wide.flat"]["plan"]["deciding"]["code"] == "too_wide"
     # the summary: statuses and reasons
     for word in ("status", "ok", "no_clamp", "error", "timeout", "crashed", "ReadError", "SIGSEGV",
                  "too_wide", "6 / 0" if len(expected) == 6 else "7 / 0"):
@@ -309,6 +308,7 @@ def test_step_corpus_part(tmp_path, shared_parts):
     assert recs["broken.step"]["status"] == "error" and recs["broken.step"]["error_type"] == "ReadError"
     assert recs[part.name]["status"] in ("ok", "no_clamp", "no_grip")
     assert recs[part.name]["plan"]["part"]["format"] == "step"
+    assert recs[part.name]["plan"]["schema"] == "gripselect.plan-summary/1"
     assert set(recs[part.name]["timings_s"]) >= {"read", "faces", "extract", "filter", "score", "select"}
     assert s.planned == 2
 

@@ -273,27 +273,14 @@ class _Known:
 
 
 def _reasons(record: Mapping) -> tuple[str, ...]:
-    """Why a part was not planned, as stable codes: the failure codes that eliminated the
-    infeasible device's candidates, the error's type, or the signal of a crash."""
-    status = record.get("status")
-    if status in ("no_clamp", "no_grip"):
-        docs = record.get("plan") or {}
-        plans = docs.get("plans", [docs]) if isinstance(docs, dict) else []
-        side = "clamp" if status == "no_clamp" else "grip"
-        codes: set[str] = set()
-        for doc in plans[:1] if plans else []:
-            cands = doc.get("candidates") or []
-            if not cands:
-                codes.add("no_candidates")
-            for c in cands:
-                ev = c.get(side) or {}
-                codes.update(f.get("code", "?") for f in ev.get("failures", []))
-        return tuple(sorted(codes))
-    if status in ("timeout", "memory"):
-        return (status,)
-    if status in FAILED:
-        return (str(record.get("error_type") or status),)
-    return ()
+    """Why a part was not planned, as one stable code: the deciding reason
+    (:func:`gripselect.summary.deciding_reason`: the first failure of the infeasible
+    device's best refused candidate, ``interference``, ``no_candidates``), the error's
+    type, or the signal of a crash.  () for a part planned ok."""
+    from .summary import deciding_reason
+
+    why = deciding_reason(record)
+    return (str(why["code"]),) if why else ()
 
 
 def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[tuple[str, str, str], _Known], int]:
@@ -925,7 +912,14 @@ def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
-def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limits: WorkerLimits) -> dict:
+def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limits: WorkerLimits,
+            full: bool = False) -> dict:
+    """The record of one part; its plan compact (gripselect.plan-summary/1) unless ``full``."""
+    plan = reply.get("plan")
+    if plan is not None and not full:
+        from .summary import compact_plan
+
+        plan = compact_plan(plan)
     rec = {
         "schema": RECORD_SCHEMA,
         "path": task["display"],
@@ -937,7 +931,7 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
         "seconds": round(float(reply["seconds"]), 6) if reply.get("seconds") is not None else None,
         "cpu_seconds": round(float(reply["cpu_seconds"]), 6) if reply.get("cpu_seconds") is not None else None,
         "timings_s": ({k: round(float(v), 6) for k, v in reply["timings"].items()} if reply.get("timings") else None),
-        "plan": reply.get("plan"),
+        "plan": plan,
         "worker": reply.get("worker"),
         "finished": _now(),
         "options": settings.to_dict(),
@@ -960,6 +954,7 @@ def run_batch(
     retry_failed: bool = False,
     progress: bool | Callable[[Mapping], None] = True,
     console=None,
+    full: bool = False,
 ) -> BatchSummary:
     """Plan every part under ``inputs``, appending one record per part to ``output``.
 
@@ -969,6 +964,9 @@ def run_batch(
         same (absolute) path on the cluster's machines.
     limits : per-part time and memory limits.
     retry_failed : plan again the parts whose earlier record is a failure.
+    full : keep each part's whole plan (gripselect.plan/1, ≈ 30 KB) in its record; by
+        default a record keeps the compact summary (gripselect.plan-summary/1: the
+        selection with its poses, the deciding reason, counts per status and code).
     progress : True for a rich progress bar on stderr, False for none, or a callable
         that receives each record as it is written.
     Raises a GripselectError (UsageError, DeviceError, …) for bad settings or inputs
@@ -1027,7 +1025,7 @@ def run_batch(
             if bar:
                 bar.start()
             for task, reply in source:
-                rec = _record(task, reply, settings, digest, limits)
+                rec = _record(task, reply, settings, digest, limits, full)
                 out.write(rec)
                 summary.planned += 1
                 summary.statuses[rec["status"]] += 1
@@ -1115,7 +1113,7 @@ def summary_tables(summary: BatchSummary) -> list:
         t.add_row("[dim]throughput[/dim]", f"{summary.throughput:.2f} parts/s", f"{summary.seconds:.1f} s")
     tables = [t]
     if summary.reasons:
-        r = Table(title="reasons: failure codes and errors (parts per code)")
+        r = Table(title="deciding reasons: one per part not planned ok (parts per code)")
         r.add_column("code")
         r.add_column("parts", justify="right")
         for code, n in summary.reasons.most_common():

@@ -284,6 +284,7 @@ def batch(
     posing: str = typer.Option("auto", "--posing", help="Posing of the candidates: auto, all (every candidate posed) or best (best first, stop when nothing can beat the selection)."),
     max_faces: Optional[int] = MAX_FACES_OPT,
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
+    full: bool = typer.Option(False, "--full", help="Keep each part's whole plan (gripselect.plan/1) in its record, not the compact summary."),
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
     _check_choices(material=material, scoring=scoring, posing=posing)
@@ -299,11 +300,50 @@ def batch(
     if scheduler is not None and jobs is not None:
         sys.stderr.write("note: --jobs is ignored with --scheduler (the cluster's workers run the parts)\n")
     summary = run_batch(inputs, output, settings, jobs=jobs, scheduler=scheduler, limits=limits,
-                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True))
+                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True), full=full)
     for table in summary_tables(summary):
         _out.print(table)
     if summary.malformed_lines:
         sys.stderr.write(f"note: {summary.malformed_lines} line(s) of {output} are not batch records and were ignored\n")
+
+
+@app.command()
+@_guard
+def summary(
+    results: Path = typer.Argument(..., metavar="RESULTS.jsonl", help="A batch output (gripselect batch -o)."),
+    csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write one CSV line per part: status, deciding reason, seconds, grip."),
+    html_out: Optional[Path] = typer.Option(None, "--html", help="Write an HTML page with plots and a thumbnail per part (needs gripselect[report])."),
+    reports: Optional[Path] = typer.Option(None, "--reports", help="Folder of per-part reports: STEM.html and STEM.png (default: beside each part)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON (schema gripselect.summary/1) instead of tables."),
+) -> None:
+    """Summarise a batch output: each part's status and deciding reason, counts, CSV and HTML."""
+    from .summary import counts_tables, part_rows, read_records, rows_csv, summary_html, summary_table
+
+    if html_out is not None:
+        from .extras import require
+
+        require("plotly", "report", "summary --html")
+    records, bad = read_records(results)
+    rows = part_rows(records)
+    if csv_out is not None:
+        _write(csv_out, rows_csv(rows))
+    if html_out is not None:
+        _write(html_out, summary_html(rows, title=f"gripselect: {results.name}", reports=reports,
+                                      base=html_out.resolve().parent))
+    if as_json:
+        import dataclasses
+
+        sys.stdout.write(json.dumps({"schema": "gripselect.summary/1", "results": str(results),
+                                     "parts": [dataclasses.asdict(r) for r in rows]}, indent=2) + "\n")
+    else:
+        _out.print(summary_table(rows))
+        for t in counts_tables(rows):
+            _out.print(t)
+        for path in (csv_out, html_out):
+            if path is not None:
+                _out.print(f"wrote {path}", markup=False, highlight=False)
+    if bad:
+        sys.stderr.write(f"note: {bad} line(s) of {results} are not batch records and were ignored\n")
 
 
 @app.command()

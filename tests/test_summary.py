@@ -1,0 +1,118 @@
+"""Catalog summaries: compact batch records (``--full`` keeps the plan), the deciding
+reason per part, and ``gripselect summary`` (table, CSV, JSON, HTML)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from flatgen import box
+from gripselect.batch import RECORD_SCHEMA
+from gripselect.cli import app
+from gripselect.planner import plan
+from gripselect.report import plan_to_dict, validate
+from gripselect.summary import best_refused, compact_plan, deciding_reason
+
+runner = CliRunner()
+DEVICES = ["--gripper", "cdws-gripper", "--vise", "cdws-vise", "--rest-on", "auto"]
+
+
+@pytest.fixture(scope="module")
+def catalog(tmp_path_factory):
+    root = tmp_path_factory.mktemp("catalog")
+    parts = root / "parts"
+    parts.mkdir()
+    (parts / "good.flat").write_text(box(1, 1, 3, name="good"))
+    (parts / "wide.flat").write_text(box(10, 10, 10, name="wide"))  # wider than both devices open
+    (parts / "corrupt.flat").write_text("/PART MODEL\n/HEADER\n  garbage\n")
+    compact, full = root / "compact.jsonl", root / "full.jsonl"
+    for out, extra in ((compact, []), (full, ["--full"])):
+        r = runner.invoke(app, ["batch", str(parts), "-o", str(out), "-j", "1", "--no-progress", *DEVICES, *extra])
+        assert r.exit_code == 0, r.output
+    return root, parts, compact, full
+
+
+def _records(path: Path) -> dict[str, dict]:
+    return {Path(r["path"]).name: r for r in map(json.loads, path.read_text().splitlines())}
+
+
+def test_records_are_compact_unless_full(catalog):
+    _, _, compact, full = catalog
+    c, f = _records(compact), _records(full)
+    assert f["good.flat"]["plan"]["schema"] == "gripselect.plan/1"
+    validate(f["good.flat"]["plan"])
+    s = c["good.flat"]["plan"]
+    assert s["schema"] == "gripselect.plan-summary/1"
+    assert s == compact_plan(f["good.flat"]["plan"])  # the same plan, summarised
+    sel = f["good.flat"]["plan"]["selection"]
+    assert s["selection"]["grip"]["candidate"] == sel["grip"]["candidate"]
+    assert s["selection"]["grip"]["pose"] == sel["grip"]["pose"]
+    assert s["candidates"]["total"] == len(f["good.flat"]["plan"]["candidates"])
+    assert len(json.dumps(c["good.flat"])) < len(json.dumps(f["good.flat"])) / 2
+    assert c["corrupt.flat"]["plan"] is None and c["corrupt.flat"]["status"] == "error"
+
+
+def test_deciding_reason_is_one_code_per_part(catalog):
+    _, parts, compact, full = catalog
+    for out in (compact, full):
+        recs = _records(out)
+        assert deciding_reason(recs["good.flat"]) is None
+        assert deciding_reason(recs["wide.flat"])["code"] == "too_wide"
+        assert deciding_reason(recs["corrupt.flat"])["code"] == "ReadError"
+
+
+def test_best_refused_prefers_the_candidate_that_came_closest(tmp_path):
+    # a 2 × 3 × 4 in slab lying on its 2 × 3 face, a 2F-85 (85 mm): 4 in along the table
+    # normal (bad_orientation) and too wide; 3 in fits but is… the closest refusal
+    part = tmp_path / "slab.flat"
+    part.write_text(box(2, 3, 4, name="slab"))
+    doc = plan_to_dict(plan(part, gripper="robotiq-2f85", rest_on="-z", posing="all"))
+    best = best_refused(doc, "grip")
+    fewest = min(len({f["code"] for f in c["grip"]["failures"]}) for c in doc["candidates"] if c["grip"]["failures"])
+    assert len(best["codes"]) == fewest
+    chosen = next(c for c in doc["candidates"] if c["id"] == best["candidate"])
+    assert best["code"] == chosen["grip"]["failures"][0]["code"]
+
+
+def test_summary_command(catalog, tmp_path):
+    root, parts, compact, full = catalog
+    csv_path, html_path = tmp_path / "s.csv", tmp_path / "s.html"
+    # a report beside a part: its picture becomes the thumbnail, linking to the report
+    from PIL import Image
+
+    Image.new("RGB", (8, 4), "white").save(parts / "good.png")
+    (parts / "good.html").write_text("<html></html>")
+    r = runner.invoke(app, ["summary", str(compact), "--csv", str(csv_path), "--html", str(html_path)])
+    assert r.exit_code == 0, r.output
+    out = r.stdout
+    for word in ("good.flat", "wide.flat", "corrupt.flat", "too_wide", "ReadError", "deciding reason", "no_clamp"):
+        assert word in out, word
+    rows = {row["name"]: row for row in csv.DictReader(io.StringIO(csv_path.read_text()))}
+    assert rows["good.flat"]["status"] == "ok" and rows["good.flat"]["deciding_reason"] == ""
+    assert float(rows["good.flat"]["grip_width_mm"]) > 0
+    assert rows["wide.flat"]["deciding_reason"] == "too_wide"
+    assert rows["corrupt.flat"]["deciding_reason"] == "ReadError"
+    page = html_path.read_text()
+    for plot in ("plot-statuses", "plot-reasons", "plot-seconds", "plot-widths"):
+        assert f'id="{plot}"' in page
+    assert 'href="' in page and "good.html" in page and "data:image/png;base64," in page
+    assert "http://" not in page.split("<script>")[0] and "Plotly.newPlot" in page
+    # full records give the same table
+    j1 = json.loads(runner.invoke(app, ["summary", str(compact), "--json"]).stdout)
+    j2 = json.loads(runner.invoke(app, ["summary", str(full), "--json"]).stdout)
+    strip = lambda d: [{k: v for k, v in p.items() if k != "seconds"} for p in d["parts"]]  # noqa: E731
+    assert strip(j1) == strip(j2)
+
+
+def test_summary_bad_input(tmp_path):
+    r = runner.invoke(app, ["summary", str(tmp_path / "none.jsonl")])
+    assert r.exit_code == 2 and "no such batch output" in r.stderr
+    junk = tmp_path / "junk.jsonl"
+    junk.write_text('{"a": 1}\nnot json\n')
+    r = runner.invoke(app, ["summary", str(junk)])
+    assert r.exit_code == 2 and "no gripselect.batch/1 records (2 other line(s))" in r.stderr
