@@ -37,6 +37,7 @@ __all__ = [
     "SUMMARY_SCHEMA",
     "PartRow",
     "best_refused",
+    "best_refused_of_plan",
     "deciding_reason",
     "compact_plan",
     "read_records",
@@ -81,6 +82,17 @@ def best_refused(doc: Mapping, side: str) -> dict | None:
     *_, c, fails, codes = min(refused, key=lambda r: r[:3])
     return {"candidate": c.get("id"), "faces": list(c.get("faces") or []), "code": fails[0].get("code", "?"),
             "message": fails[0].get("message", ""), "codes": codes}
+
+
+def best_refused_of_plan(plan, side: str) -> dict | None:
+    """:func:`best_refused` for a :class:`~gripselect.planner.Plan` (no JSON needed)."""
+    evals = plan.grips if side == "grip" else plan.clamps
+    if evals is None:
+        return None
+    mini = {"candidates": [{"id": c.id, "faces": list(c.faces), "overlap_area_mm2": c.overlap_area,
+                            side: {"failures": [f.to_dict() for f in e.failures]}}
+                           for c, e in zip(plan.candidates, evals)]}
+    return best_refused(mini, side)
 
 
 def deciding_reason(record_or_plan: Mapping, status: str | None = None) -> dict | None:

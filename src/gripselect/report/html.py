@@ -58,6 +58,9 @@ PALETTE: dict[str, str] = {
     "jaw": "#8A8F98",  # vise jaws
     "vise": "#B4AFA6",  # vise bed and parallels
     "table": "#EEEAE0",  # the table top (world z = 0)
+    "patch": "#F0E442",  # yellow: the contact patches of the grasp shown, drawn on its faces
+    "refused": "#CC79A7",  # reddish purple: the faces of the best refused candidate (nothing selected)
+    "collision": "#E0002A",  # red: device bodies that collide at the hand-over
 }
 
 #: The face roles, in the grasp view's priority order.
@@ -286,6 +289,38 @@ def _triangle_geometry(part, part2scene):
     return normals, area2 / 2
 
 
+def _patches(cand, pose, part, gripper) -> tuple[list, list]:
+    """The contact patches of a grasp pose on the part (part frame, mm): for each of the
+    candidate's two faces ``{"face", "area_mm2", "tris": (k·3, 3) points}``; and where
+    to print each face's name and contact area: on the face plane, beside its pad
+    (clear of it, along the pad's width)."""
+    import shapely
+    from shapely.geometry import MultiPolygon, Polygon
+
+    c2p = np.asarray(cand.contact2part, dtype=float)
+    g2p = np.asarray(pose.gripper2part, dtype=float)
+    out, labels = [], []
+    size = float(max(np.ptp(np.asarray(part.vertices), axis=0).max(), 1e-9))
+    for side, patch in enumerate(pose.patches):
+        sign = 1.0 if side == 0 else -1.0  # face 0 lies at +width/2 of the contact frame
+        tris = []
+        area = 0.0
+        if patch is not None and not patch.is_empty:
+            area = float(patch.area)
+            polys = list(patch.geoms) if isinstance(patch, MultiPolygon) else [patch] if isinstance(patch, Polygon) else []
+            for poly in polys:
+                for t in shapely.constrained_delaunay_triangles(poly).geoms:
+                    xz = np.asarray(t.exterior.coords)[:3]
+                    # a hair outside the face, so that the patch is drawn over it
+                    pts = np.column_stack([xz[:, 0], np.full(3, sign * (cand.width / 2 + size * 0.002)), xz[:, 1]])
+                    tris.extend(_transform(c2p, pts).tolist())
+        out.append({"face": cand.faces[side], "area_mm2": _f(area, 3), "tris": _pts(tris) if tris else []})
+        reach = (gripper.pad_width / 2 + max(0.08 * size, 3.0)) if gripper is not None else 0.1 * size
+        p = np.array([reach, sign * (cand.width / 2 + size * 0.01), 0.0])
+        labels.append([_f(x) for x in _transform(g2p, p)[0]])
+    return out, labels
+
+
 def view_model(plan, verification: Sequence | None = None) -> dict:
     """The scene and the tables as plain JSON-able data (mm, 4×4 frames as nested lists).
 
@@ -316,22 +351,31 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
         margin = max(0.4 * size, 30.0)
         table = {"x": [_f(lo[0] - margin), _f(hi[0] + margin)], "y": [_f(lo[1] - margin), _f(hi[1] + margin)]}
 
+    from .jsonout import evaluation_status
+    from .table import best_first
+
+    rank = {c.id: k for k, c in enumerate(best_first(plan))}
     cands = []
     for c in plan.candidates:
-        entry: dict[str, Any] = {"id": c.id, "faces": list(c.faces), "kind": c.kind, "width": _f(c.width)}
+        entry: dict[str, Any] = {"id": c.id, "faces": list(c.faces), "kind": c.kind, "width": _f(c.width),
+                                 "rank": rank[c.id]}
         if plan.grips is not None:
             e = plan.grips[c.id - 1]
             poses = []
             for p in e.poses:
                 g2p = np.asarray(p.gripper2part, dtype=float)
+                patches, patch_labels = _patches(c, p, part, gripper)
                 poses.append({
                     "gripper2part": _mat(g2p),
                     "gripper2scene": _mat(part2scene @ g2p),
                     "approach_deg": _f(p.approach_deg, 3),
                     "opening_mm": _f(p.opening, 3),
                     "quality": _f(p.quality, 6),
+                    "patches": patches,
+                    "labels": patch_labels,
                 })
-            entry["grip"] = {"practical": e.practical, "codes": list(e.codes), "score": _score(plan.grip_scores, c.id),
+            entry["grip"] = {"practical": e.practical, "status": evaluation_status(e), "codes": list(e.codes),
+                             "score": _score(plan.grip_scores, c.id),
                              "breakdown": _breakdown(plan.grip_scores, c.id), "poses": poses}
             if poses:
                 entry["gripper_boxes"] = _boxes(gripper_boxes(gripper, c.width))
@@ -341,7 +385,8 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
             e = plan.clamps[c.id - 1]
             poses = [{"part2vise": _mat(p.part2vise), "support": list(p.support), "depth_mm": _f(p.depth, 3),
                       "quality": _f(p.quality, 6)} for p in e.poses]
-            entry["clamp"] = {"practical": e.practical, "codes": list(e.codes), "score": _score(plan.clamp_scores, c.id),
+            entry["clamp"] = {"practical": e.practical, "status": evaluation_status(e), "codes": list(e.codes),
+                              "score": _score(plan.clamp_scores, c.id),
                               "breakdown": _breakdown(plan.clamp_scores, c.id), "poses": poses}
             if poses:
                 entry["vise_boxes"] = _boxes(vise_boxes(vise, c.width))
@@ -350,9 +395,14 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
         cands.append(entry)
 
     sel = plan.selection
+    from ..summary import best_refused_of_plan
+
     selection = {
         "status": sel.status, "grip": sel.grip, "clamp": sel.clamp,
         "grip_pose": sel.grip_pose, "clamp_pose": sel.clamp_pose, "reasons": list(sel.reasons),
+        # what to show when nothing was selected: the candidate that came closest, and why not
+        "refused": {"grip": best_refused_of_plan(plan, "grip") if sel.grip is None else None,
+                    "clamp": best_refused_of_plan(plan, "clamp") if sel.clamp is None else None},
     }
     # initial cameras: show each role present as much as possible
     normals, areas = _triangle_geometry(part, part2scene)
@@ -424,11 +474,16 @@ def _stage_html(plan) -> str:
 
 
 def _codes_html(e) -> str:
-    """The evaluation's failure codes (each with its messages as a tooltip), or ok."""
+    """The evaluation's failure codes (each with its messages as a tooltip), ok, or not
+    evaluated (best-first posing stopped before it: not a failure)."""
+    from .jsonout import STATUS_TEXT
+
     if e is None:
         return '<span class="dim">–</span>'
     if e.practical:
         return '<span class="ok">ok</span>'
+    if e.pending:
+        return f'<span class="unposed" title="passed the coarse filters; never posed">{STATUS_TEXT["not_evaluated"]}</span>'
     out = []
     for code in e.codes:
         why = "; ".join(f.message for f in e.failures if f.code == code)
@@ -437,11 +492,20 @@ def _codes_html(e) -> str:
 
 
 def _candidates_html(plan) -> str:
+    """The candidate table, best first, with a filter by status and code; every column
+    sorts (report.js).  Rows carry their sort keys and statuses as data attributes."""
+    from .jsonout import evaluation_status
+    from .table import best_first
+
     sel = plan.selection
-    head = ("<tr><th>#</th><th>faces</th><th>kind</th><th>width mm</th>"
-            "<th>grip score</th><th>grip</th><th>clamp score</th><th>clamp</th></tr>")
+    cols = [("rank", "#", "num"), ("id", "id", "num"), ("faces", "faces", "text"), ("kind", "kind", "text"),
+            ("width", "width mm", "num"), ("grip-score", "grip score", "num"), ("grip", "grip", "text"),
+            ("clamp-score", "clamp score", "num"), ("clamp", "clamp", "text")]
+    head = "<tr>" + "".join(f'<th data-sort="{k}" data-type="{t}" tabindex="0" title="sort by {_esc(label)}">{_esc(label)}</th>'
+                            for k, label, t in cols) + "</tr>"
     rows = []
-    for c in plan.candidates:
+    codes: dict[str, None] = {}
+    for rank, c in enumerate(best_first(plan), 1):
         g = plan.grips[c.id - 1] if plan.grips is not None else None
         k = plan.clamps[c.id - 1] if plan.clamps is not None else None
         tags = []
@@ -454,15 +518,43 @@ def _candidates_html(plan) -> str:
             cls.append("sel-clamp")
         gs = plan.grip_scores.get(c.id) if g is not None else None
         ks = plan.clamp_scores.get(c.id) if k is not None else None
+        row_codes = [*(g.codes if g is not None else ()), *(k.codes if k is not None else ())]
+        codes.update(dict.fromkeys(row_codes))
+        gst = evaluation_status(g) if g is not None else ""
+        kst = evaluation_status(k) if k is not None else ""
+
+        def score(s, e):
+            if s is None or e is None:
+                return "", "–"
+            if e.pending:
+                return "", "–"
+            return f"{s.value:.6g}", _fmt(s.value)
+
+        gkey, gtext = score(gs, g)
+        kkey, ktext = score(ks, k)
+        pick_g = (f'<button type="button" class="pick" data-role="grip" data-cid="{c.id}" title="show #{c.id} as the grip, '
+                  f'with the selected clamp">grip ▸</button>') if g is not None else ""
+        pick_k = (f'<button type="button" class="pick" data-role="clamp" data-cid="{c.id}" title="show #{c.id} as the clamp, '
+                  f'with the selected grip">clamp ▸</button>') if k is not None else ""
         rows.append(
-            f'<tr class="cand {" ".join(cls)}" data-cid="{c.id}" tabindex="0">'
-            f'<td class="num">{c.id}</td><td>{_esc(c.faces[0])} &amp; {_esc(c.faces[1])} {"".join(tags)}</td>'
+            f'<tr class="cand {" ".join(cls)}" data-cid="{c.id}" data-rank="{rank}" data-id="{c.id}" '
+            f'data-faces="{_esc(c.faces[0])} {_esc(c.faces[1])}" data-kind="{_esc(c.kind)}" data-width="{c.width:.6g}" '
+            f'data-grip-score="{gkey}" data-clamp-score="{kkey}" data-grip="{gst}" data-clamp="{kst}" '
+            f'data-codes="{_esc(" ".join(row_codes))}" tabindex="0">'
+            f'<td class="num">{rank}</td><td class="num">{c.id}</td>'
+            f'<td>{_esc(c.faces[0])} &amp; {_esc(c.faces[1])} {"".join(tags)}</td>'
             f"<td>{_esc(c.kind)}</td><td class=\"num\">{c.width:.3f}</td>"
-            f'<td class="num">{_fmt(gs.value if gs is not None else None)}</td><td>{_codes_html(g)}</td>'
-            f'<td class="num">{_fmt(ks.value if ks is not None else None)}</td><td>{_codes_html(k)}</td></tr>')
+            f'<td class="num">{gtext}</td><td>{_codes_html(g)} {pick_g}</td>'
+            f'<td class="num">{ktext}</td><td>{_codes_html(k)} {pick_k}</td></tr>')
     if not rows:
-        rows.append('<tr><td colspan="8" class="dim">no candidate: the part has no pair of opposed contact faces</td></tr>')
-    return f'<table class="cands"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
+        rows.append('<tr><td colspan="9" class="dim">no candidate: the part has no pair of opposed contact faces</td></tr>')
+    status_opts = "".join(f'<option value="{v}">{t}</option>' for v, t in (
+        ("", "any status"), ("practical", "practical"), ("failed", "failed"), ("not_evaluated", "not evaluated (best-first stopped)")))
+    code_opts = '<option value="">any code</option>' + "".join(f'<option value="{_esc(x)}">{_esc(x)}</option>' for x in codes)
+    filt = (f'<div class="filter">filter: <select id="gs-filter-status" aria-label="status">{status_opts}</select> '
+            f'<select id="gs-filter-code" aria-label="failure code">{code_opts}</select> '
+            f'<span id="gs-filter-count" class="dim"></span></div>')
+    return filt + f'<table class="cands" id="gs-cands"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
 _VERIFY_KEYS = ("candidate", "held", "slip_mm", "rotation_deg", "reason")
@@ -494,7 +586,9 @@ def _verification_html(verification) -> str:
 def _legend_html() -> str:
     items = [(PALETTE[r], ROLE_LABELS[r]) for r in ROLES]
     items += [(PALETTE["pad"], "gripper pads"), (PALETTE["gripper"], "fingers, palm"), (PALETTE["jaw"], "vise jaws"),
-              (PALETTE["vise"], "vise bed, parallels"), (PALETTE["table"], "table")]
+              (PALETTE["vise"], "vise bed, parallels"), (PALETTE["table"], "table"),
+              (PALETTE["patch"], "contact patches"), (PALETTE["collision"], "colliding at the hand-over"),
+              (PALETTE["refused"], "best refused candidate (nothing selected)")]
     return "".join(f'<span class="swatch"><i style="background:{c}"></i>{_esc(t)}</span>' for c, t in items)
 
 
@@ -588,7 +682,7 @@ def html_report(plan, verification: Sequence | None = None) -> str:
 <div id="gs-details" class="details"></div>
 </section>
 <section id="candidates">
-<h2>Candidates <small>(click one to see its poses, score and failures)</small></h2>
+<h2>Candidates <small>(best first; click a row or “grip ▸” to see it as the grip with the selected clamp, “clamp ▸” as the clamp with the selected grip; click a heading to sort)</small></h2>
 <div class="scroll">{_candidates_html(plan)}</div>
 </section>
 <section id="stages">

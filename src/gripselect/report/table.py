@@ -89,6 +89,14 @@ def stage_table(plan) -> Table:
     return t
 
 
+def best_first(plan) -> list:
+    """The plan's candidates best first (as the terminal and the HTML report list them)."""
+    scores = plan.grip_scores if plan.grips is not None else plan.clamp_scores
+    grips = {e.candidate: e for e in plan.grips} if plan.grips is not None else {}
+    clamps = {e.candidate: e for e in plan.clamps} if plan.clamps is not None else {}
+    return _order(plan, scores, grips, clamps)
+
+
 def _order(plan, scores, grips, clamps) -> list:
     """Candidates best first: practical (by score), then not evaluated (by the upper
     bound of their score), then failed (by id)."""
