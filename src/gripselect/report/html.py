@@ -37,8 +37,10 @@ from .jsonout import _jsonable  # the plan JSON's conversion (6 decimals, no NaN
 __all__ = ["PALETTE", "ROLES", "ROLE_LABELS", "view_model", "html_report", "write_html", "write_png", "face_roles"]
 
 VIEW_SCHEMA = "gripselect.report-view/1"
-#: the picture's clamp view shows the vise this far (mm, at least the part's size) around the part
-CLAMP_VIEW_MARGIN_MM = 30.0
+#: the clamp views show the vise this far around the part: half the part's size, at
+#: least this many mm (a small part stays the subject, not the jaws)
+CLAMP_VIEW_MARGIN_MM = 10.0
+CLAMP_VIEW_MARGIN_REL = 0.5
 #: the picture's vise jaws are this opaque when they stand higher than the part (it shows
 #: through the near one)
 JAW_ALPHA = 0.3
@@ -65,6 +67,9 @@ PALETTE: dict[str, str] = {
 
 #: The face roles, in the grasp view's priority order.
 ROLES: tuple[str, ...] = ("grip", "clamp", "exposed", "other")
+
+#: colour names, for the picture's captions
+PALETTE_NAMES = {"refused": "purple"}
 
 ROLE_LABELS: dict[str, str] = {
     "grip": "grip faces",
@@ -813,9 +818,14 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
     tface = np.asarray(P["triangle_face"], dtype=np.int64)
     grip = cands.get(sel["grip"])
     clamp = cands.get(sel["clamp"])
+    refused = sel.get("refused") or {}
+    # nothing selected: the faces of the best refused candidate (the PNG says why)
+    shown_refused = [r for r in (refused.get("grip"), refused.get("clamp")) if r]
     sets = {"grip": set(grip["faces"]) if grip else set(), "clamp": set(clamp["faces"]) if clamp else set(),
-            "exposed": set(view["exposed"])}
-    roles = [next((r for r in view["priority"][which] if name in sets[r]), "other") for name in P["faces"]]
+            "exposed": set(view["exposed"]), "refused": {f for r in shown_refused for f in r["faces"]}}
+    # the refused grip takes the grasp view's first place (nothing else grips there)
+    order = ("refused", *view["priority"][which]) if which == "grasp" else (*view["priority"][which], "refused")
+    roles = [next((r for r in order if name in sets[r]), "other") for name in P["faces"]]
 
     gripper2scene = None
     vise_boxes = None
@@ -840,7 +850,7 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
     # in a 200 mm vise would be a speck (the grasp view shows the whole gripper)
     window = None
     if which == "clamp" and len(v):
-        margin = max(size, CLAMP_VIEW_MARGIN_MM)
+        margin = max(CLAMP_VIEW_MARGIN_REL * size, CLAMP_VIEW_MARGIN_MM)
         window = (v.min(axis=0) - margin, v.max(axis=0) + margin)
     polys: list[tuple] = []
     tri = v[tris_idx] if len(tris_idx) else np.zeros((0, 3, 3))
@@ -987,6 +997,10 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
+    from matplotlib.ticker import MaxNLocator
+
+    for k, axis in enumerate((ax.xaxis, ax.yaxis, ax.zaxis)):  # round ticks, fewer on a short axis: never crammed
+        axis.set_major_locator(MaxNLocator(nbins=max(1, int(round(4 * span[k] / span.max()))), steps=[1, 2, 2.5, 5, 10]))
     ax.tick_params(labelsize=7)
 
 
@@ -1018,6 +1032,15 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
         bits.append("grip #{} {}".format(sel["grip"], " & ".join(plan.candidate(sel["grip"]).faces)))
     head = f"gripselect: {plan.part.name} ({sel['status']})"
     fig.suptitle(head + ("  ·  " + ",  ".join(bits) if bits else ""), fontsize=13)
+    # a refused part: the candidate that came closest, and why it was refused
+    why = []
+    for side, r in (("grip", sel["refused"]["grip"]), ("clamp", sel["refused"]["clamp"])):
+        if r and (plan.grips if side == "grip" else plan.clamps) is not None:
+            msg = r["message"] if len(r["message"]) <= 110 else r["message"][:107] + "..."
+            why.append(f"no {side}: best refused #{r['candidate']} {' & '.join(r['faces'])} ({PALETTE_NAMES['refused']}): "
+                       f"{r['code']}: {msg}")
+    if why:
+        fig.text(0.5, 0.935, "\n".join(why), ha="center", va="top", fontsize=10, color="#7a1f5c")
     for k, which in enumerate(panels):
         ax = fig.add_subplot(1, len(panels), k + 1, projection="3d")
         ax.computed_zorder = False
@@ -1041,8 +1064,10 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
                 Patch(facecolor=PALETTE["gripper"], alpha=0.45, label="fingers, palm"),
                 Patch(facecolor=PALETTE["jaw"], label="vise jaws"), Patch(facecolor=PALETTE["vise"], label="vise bed, parallels"),
                 Patch(facecolor=PALETTE["table"], edgecolor="#999999", label="table")]
+    if any(sel["refused"].values()):
+        handles.append(Patch(facecolor=PALETTE["refused"], label="best refused"))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
-    fig.subplots_adjust(left=0.01, right=0.99, top=0.9, bottom=0.08, wspace=0.02)
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.9 - 0.035 * len(why), bottom=0.08, wspace=0.02)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
     return _write_bytes(Path(path), buf.getvalue())

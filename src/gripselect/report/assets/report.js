@@ -79,7 +79,7 @@
       exposed: Object.keys(V.exposed),
       refused: refused
     };
-    var order = V.priority[view].concat(["refused"]);
+    var order = view === "grasp" ? ["refused"].concat(V.priority[view]) : V.priority[view].concat(["refused"]);
     return V.part.faces.map(function (name) {
       for (var i = 0; i < order.length; i++) if (sets[order[i]].indexOf(name) >= 0) return order[i];
       return "other";
