@@ -462,13 +462,14 @@ PADS = ("(() => { const t = document.getElementById('gs-grasp').data.find(t => t
 def test_selecting_a_candidate_shows_its_poses(browser, reports):
     page, url = _load(browser, reports["cube"])
     assert "the selection" in page.eval("document.getElementById('gs-showing').textContent")
-    # candidate 3 (f3 & f6): practical as a grip and as a clamp
+    # candidate 3 (f3 & f6), practical as a grip: shown as the grip, with the selected clamp #1
     page.eval("document.querySelector('tr.cand[data-cid=\"3\"]').click(); true")
-    page.wait_for("window.gripselect.state.grip === 3 && window.gripselect.state.clamp === 3")
+    page.wait_for("window.gripselect.state.grip === 3 && window.gripselect.state.clamp === 1")
     page.wait_for("document.getElementById('gs-grip-pose').options.length > 0")
-    assert page.eval("document.getElementById('gs-showing').textContent") == "candidate #3"
+    assert page.eval("document.getElementById('gs-showing').textContent") == "grip #3 with the selected clamp #1"
     details = page.eval("document.getElementById('gs-details').textContent")
     assert "#3 f3 & f6" in details and "As a grip" in details and "As a clamp" in details and "pose 1 of" in details
+    assert "At the hand-over: grip #3 with clamp #1" in details
     n = page.eval("document.getElementById('gs-grip-pose').options.length")
     assert n == len(json.loads(page.eval("JSON.stringify(window.gripselect.view.candidates[2].grip.poses)")))
     # the legend names the candidate shown
@@ -495,3 +496,172 @@ def test_selecting_a_candidate_shows_its_poses(browser, reports):
     assert any(n.endswith("at hand-over") for n in names)
     assert page.errors() == []
     assert page.requests(url) == []
+
+
+# -- "why not this one?" ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def slab_report(tmp_path_factory):
+    # a 2 × 3 × 4 in slab on its 2 × 3 face, a 2F-85 alone, posed best first: #3 is never posed
+    out = tmp_path_factory.mktemp("slab")
+    path = out / "slab.flat"
+    path.write_text(box(2, 3, 4, name="slab"))
+    p = plan(path, gripper="robotiq-2f85", rest_on="-z", posing="best")
+    assert [e.candidate for e in p.grips if e.pending] == [3]
+    return p, write_html(p, out / "slab.html")
+
+
+def test_patches_are_drawn_at_true_size_with_their_areas(cube_plan, bracket_plan):
+    for p in (cube_plan, bracket_plan):
+        view = view_model(p)
+        cand = next(c for c in view["candidates"] if c["id"] == p.selection.grip)
+        poses = p.grips[p.selection.grip - 1].poses
+        for vp, gp in zip(cand["grip"]["poses"], poses):
+            for k, patch in enumerate(vp["patches"]):
+                assert patch["face"] == p.candidate(p.selection.grip).faces[k]
+                assert patch["area_mm2"] == pytest.approx(gp.patches[k].area, abs=1e-3)
+                tris = np.asarray(patch["tris"], dtype=float).reshape(-1, 3, 3)
+                drawn = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1).sum()
+                assert drawn == pytest.approx(gp.patches[k].area, rel=1e-3)  # a tiny contact is drawn tiny
+            # the labels sit beside the pads, outside every gripper box
+            from gripselect.collision import gripper_boxes
+
+            g2p = np.asarray(gp.gripper2part, dtype=float)
+            for label in vp["labels"]:
+                q = (np.linalg.inv(g2p) @ np.array([*label, 1.0]))[:3]
+                for b in gripper_boxes(p.setup.gripper, p.candidate(p.selection.grip).width):
+                    assert np.any(np.abs(q - b.center) > b.size / 2), (b.name, q)
+
+
+def test_view_model_marks_not_evaluated_and_best_refused(slab_report, cube_plan):
+    p, _ = slab_report
+    view = view_model(p)
+    st = {c["id"]: c["grip"]["status"] for c in view["candidates"]}
+    assert st[3] == "not_evaluated" and "failed" in st.values() and "practical" in st.values()
+    refused = plan(CUBE, gripper="robotiq-2f85", vise="cdws-vise", rest_on="f4")  # 127 mm: too wide for 85 mm
+    v = view_model(refused)
+    r = v["selection"]["refused"]["grip"]
+    assert refused.selection.grip is None and r["code"] in {"too_wide", "bad_orientation", "overload"}
+    assert set(r["faces"]) == set(refused.candidate(r["candidate"]).faces)
+    assert v["selection"]["refused"]["clamp"] is None  # a clamp was selected
+    assert view_model(cube_plan)["selection"]["refused"] == {"grip": None, "clamp": None}
+
+
+def test_png_of_a_refused_part_shows_the_best_refused_candidate(tmp_path):
+    from PIL import Image
+
+    refused = plan(CUBE, gripper="robotiq-2f85", vise="cdws-vise", rest_on="f4")
+    img = np.asarray(Image.open(write_png(refused, tmp_path / "r.png", size=(1200, 560))).convert("RGB")).astype(int)
+    purple = np.array([int(PALETTE["refused"][i:i + 2], 16) for i in (1, 3, 5)])
+    # the refused faces are drawn (shaded) in their colour: many pixels near its hue
+    near = np.abs(img - purple).sum(axis=2) < 90
+    assert near.sum() > 2000, near.sum()
+
+
+def test_html_table_is_best_first_and_labels_unposed(slab_report):
+    p, path = slab_report
+    text = path.read_text(encoding="utf-8")
+    rows = re.findall(r'<tr class="cand[^"]*" data-cid="(\d+)" data-rank="(\d+)"', text)
+    ranks = {int(c): int(r) for c, r in rows}
+    practical = [e.candidate for e in p.grips if e.practical]
+    assert all(ranks[c] < ranks[3] for c in practical)  # practical first, then not evaluated, then failed
+    assert all(ranks[3] < ranks[e.candidate] for e in p.grips if e.failures)
+    assert 'data-grip="not_evaluated"' in text and "not evaluated (best-first stopped)" in text
+
+
+def _visible_ids(page) -> list[int]:
+    return json.loads(page.eval("JSON.stringify(Array.from(document.querySelectorAll('#gs-cands tr.cand'))"
+                                ".filter(r => !r.hidden).map(r => Number(r.dataset.cid)))"))
+
+
+def test_picking_a_grip_shows_it_against_the_selected_clamp(browser, reports, cube_plan):
+    from gripselect.collision import boxes_collide, gripper_boxes, vise_boxes
+
+    page, url = _load(browser, reports["cube"])
+    sel = cube_plan.selection
+    cp = cube_plan.clamps[sel.clamp - 1].poses[sel.clamp_pose]
+    for cid in (2, 3):
+        page.eval(f"document.querySelector('tr.cand[data-cid=\"{cid}\"] button.pick[data-role=\"grip\"]').click(); true")
+        page.wait_for(f"window.gripselect.state.grip === {cid} && window.gripselect.state.clamp === {sel.clamp}")
+        gp = cube_plan.grips[cid - 1].poses[0]
+        expected = boxes_collide(gripper_boxes(cube_plan.setup.gripper, cube_plan.candidate(cid).width), gp.gripper2part,
+                                 vise_boxes(cube_plan.setup.vise, cube_plan.candidate(sel.clamp).width), cp.vise2part)
+        got = json.loads(page.eval("JSON.stringify(window.gripselect.collisions())"))
+        assert sorted(map(tuple, got)) == sorted(expected), cid
+        time.sleep(0.3)
+        names = json.loads(page.eval("JSON.stringify(document.getElementById('gs-clamp').data.map(t => t.name))"))
+        handover = page.eval("document.getElementById('gs-handover').textContent")
+        if expected:  # grip #3 at its first pose: pad1 and finger1 hit the vise bed
+            assert any(n.startswith("colliding: ") and "pad1" in n for n in names), names
+            assert any(n.startswith("colliding: ") and "bed" in n for n in names), names
+            assert "collides with the vise" in handover and "pad1 hits bed" in handover
+        else:
+            assert not any(n.startswith("colliding") for n in names)
+            assert "no collision" in handover
+        assert any(n.endswith("at hand-over") for n in names)
+    # picking a clamp shows it with the selected grip
+    page.eval("document.querySelector('tr.cand[data-cid=\"3\"] button.pick[data-role=\"clamp\"]').click(); true")
+    page.wait_for(f"window.gripselect.state.clamp === 3 && window.gripselect.state.grip === {sel.grip}")
+    assert page.eval("document.getElementById('gs-showing').textContent") == f"clamp #3 with the selected grip #{sel.grip}"
+    assert page.eval("document.querySelector('tr.cand[data-cid=\"3\"]').classList.contains('shown-clamp')")
+    assert page.errors() == [] and page.requests(url) == []
+
+
+def test_contacts_drawn_and_clamp_view_framed(browser, reports, bracket_plan):
+    page, url = _load(browser, reports["bracket"])
+    traces = json.loads(page.eval("JSON.stringify(document.getElementById('gs-grasp').data.map(t => [t.name, t.text || null]))"))
+    areas = [t for n, t in traces if n == "contact areas"][0]
+    pose = bracket_plan.grips[bracket_plan.selection.grip - 1].poses[bracket_plan.selection.grip_pose]
+    faces = bracket_plan.candidate(bracket_plan.selection.grip).faces
+    for k, text in enumerate(areas):
+        assert text.startswith(faces[k] + " · ") and text.endswith(" mm²")
+        assert float(text.split(" · ")[1].split()[0]) == pytest.approx(pose.patches[k].area, rel=1e-3)
+    assert any(n == "contact patches" for n, _ in traces)
+    # the clamp view's axes frame the part in the vise, not the whole vise
+    rng = json.loads(page.eval("JSON.stringify(['xaxis','yaxis','zaxis'].map(a => "
+                               "document.getElementById('gs-clamp').layout.scene[a].range))"))
+    cp = bracket_plan.clamps[bracket_plan.selection.clamp - 1].poses[bracket_plan.selection.clamp_pose]
+    v = (np.asarray(bracket_plan.part.vertices) @ np.asarray(cp.part2vise)[:3, :3].T) + np.asarray(cp.part2vise)[:3, 3]
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    margin = max(0.5 * float((hi - lo).max()), 10.0)
+    np.testing.assert_allclose(np.array(rng)[:, 0], lo - margin, atol=1e-3)
+    np.testing.assert_allclose(np.array(rng)[:, 1], hi + margin, atol=1e-3)
+    assert page.errors() == [] and page.requests(url) == []
+
+
+def test_sorting_and_filtering_the_table(browser, slab_report):
+    p, path = slab_report
+    page, url = _load(browser, path)
+    by_rank = _visible_ids(page)
+    widths = {c.id: c.width for c in p.candidates}
+    page.eval("document.querySelector('#gs-cands th[data-sort=\"width\"]').click(); true")
+    ids = _visible_ids(page)
+    assert [widths[i] for i in ids] == sorted(widths[i] for i in ids)
+    page.eval("document.querySelector('#gs-cands th[data-sort=\"width\"]').click(); true")
+    ids = _visible_ids(page)
+    assert [widths[i] for i in ids] == sorted((widths[i] for i in ids), reverse=True)
+    page.eval("document.querySelector('#gs-cands th[data-sort=\"rank\"]').click(); true")
+    assert _visible_ids(page) == by_rank
+    # filters: by status, by code, and both cleared
+    def choose(sel_id, value):
+        page.eval(f"(() => {{ const s = document.getElementById('{sel_id}'); s.value = {json.dumps(value)};"
+                  " s.dispatchEvent(new Event('change')); return true })()")
+
+    choose("gs-filter-status", "not_evaluated")
+    assert _visible_ids(page) == [3]
+    assert page.eval("document.getElementById('gs-filter-count').textContent") == f"1 of {len(p.candidates)} shown"
+    choose("gs-filter-status", "failed")
+    failed = [e.candidate for e in p.grips if e.failures]
+    assert sorted(_visible_ids(page)) == sorted(failed)
+    choose("gs-filter-status", "")
+    choose("gs-filter-code", "too_wide")
+    assert sorted(_visible_ids(page)) == sorted(e.candidate for e in p.grips if "too_wide" in e.codes)
+    choose("gs-filter-code", "")
+    assert len(_visible_ids(page)) == len(p.candidates)
+    # an unposed candidate's details say so, in words, not as a failure
+    page.eval("document.querySelector('tr.cand[data-cid=\"3\"]').click(); true")
+    page.wait_for("window.gripselect.state.grip === 3")
+    details = page.eval("document.getElementById('gs-details').textContent")
+    assert "not evaluated (best-first stopped)" in details and "not practical" not in details
+    assert page.errors() == [] and page.requests(url) == []
