@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test fuzz bench clean
+.PHONY: demo test fuzz bench clean core-check
 
 $(STAMP): pyproject.toml
 	@$(PY) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "gripselect needs Python >= 3.11; set PY=python3.11 or newer")'
@@ -37,6 +37,16 @@ chromium:
 	  (apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium) \
 	    || echo "warning: could not install chromium; the HTML report's browser tests will be skipped"; \
 	else echo "note: chromium is not installed (installing it needs apt-get and root); the HTML report's browser tests will be skipped"; fi
+
+# a fresh install of the core alone (no extras) into build/core-venv plans a STEP part,
+# with every optional library unimportable; then the size of that venv (README "Installing")
+CORE_VENV := build/core-venv
+core-check:
+	rm -rf $(CORE_VENV)
+	$(PY) -m venv $(CORE_VENV)
+	$(CORE_VENV)/bin/python -m pip install -q .
+	$(CORE_VENV)/bin/python tests/core_step.py build/core-check
+	@du -sh $(CORE_VENV) | sed 's/\t.*/ the core install (build\/core-venv)/'
 
 clean:
 	rm -rf $(VENV) out build *.egg-info src/*.egg-info .pytest_cache

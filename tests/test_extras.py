@@ -109,42 +109,13 @@ def test_cli_plan_of_flat_file_is_light():
     assert '"schema": "gripselect.plan/1"' in r.stdout
 
 
-# the core alone: every optional library (and VTK, which only cadquery-ocp, not the core's
-# cadquery-ocp-novtk, carries) made unimportable, as on `pip install gripselect`
-CORE_STEP = """
-import importlib.abc, json, sys
-HIDDEN = {"mujoco", "coacd", "dask", "distributed", "plotly", "matplotlib", "vtk", "vtkmodules"}
-class Hide(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in HIDDEN:
-            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-sys.meta_path.insert(0, Hide())
-from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
-from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
-w = STEPControl_Writer()
-w.Transfer(BRepPrimAPI_MakeBox(40.0, 30.0, 20.0).Shape(), STEPControl_AsIs)
-w.Write(sys.argv[1])
-from gripselect.cli import main
-sys.argv = ["gripselect", "plan", sys.argv[1], "-g", "robotiq-2f85", "-V", "orange-vise-ov6-200ds3",
-            "--rest-on", "auto", "-o", sys.argv[2]]
-try:
-    main()
-except SystemExit as e:
-    assert not e.code, e.code
-loaded = sorted({m.split(".")[0] for m in sys.modules} & HIDDEN)
-assert not loaded, loaded
-"""
-
 
 def test_core_alone_plans_a_step_part(tmp_path):
+    # tests/core_step.py hides every optional library (and VTK) as on a core-only install;
+    # `make core-check` runs the same script in a fresh core-only venv
     pytest.importorskip("OCP", reason="the STEP reader needs OCP (cadquery-ocp-novtk, a core dependency)")
-    step, out = tmp_path / "block.step", tmp_path / "plan.json"
-    r = subprocess.run([sys.executable, "-c", CORE_STEP, str(step), str(out)], capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run([sys.executable, str(ROOT / "tests" / "core_step.py"), str(tmp_path)], capture_output=True,
+                       text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-3000:]
-    import json
-
-    doc = json.loads(out.read_text())
-    assert doc["part"]["format"] == "step"
-    assert doc["selection"]["status"] == "ok"
-    assert sorted(round(c["width_mm"], 3) for c in doc["candidates"]) == [20.0, 30.0, 40.0]
+    assert "core: planned block.step: status ok" in r.stderr
+    assert (tmp_path / "plan.json").is_file()
