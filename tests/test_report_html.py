@@ -665,3 +665,21 @@ def test_sorting_and_filtering_the_table(browser, slab_report):
     details = page.eval("document.getElementById('gs-details').textContent")
     assert "not evaluated (best-first stopped)" in details and "not practical" not in details
     assert page.errors() == [] and page.requests(url) == []
+
+
+def test_png_of_a_part_refused_by_both_devices_keeps_its_views_full_size(tmp_path):
+    # no clamp and no grip: two lines of reasons and an empty clamp panel must not squash
+    # the grasp view (a regression: the empty panel's text once shrank the plot area)
+    from PIL import Image
+
+    path = tmp_path / "wide.flat"
+    path.write_text(box(10, 10, 10, name="wide"))  # 254 mm: wider than both CDWS devices open
+    p = plan(path, gripper="cdws-gripper", vise="cdws-vise", rest_on="-z")
+    assert p.selection.grip is None and p.selection.clamp is None
+    img = np.asarray(Image.open(write_png(p, tmp_path / "w.png")).convert("RGB")).astype(int)  # 1600 × 760
+    left = img[150:700, :800]  # the grasp view, below the title and reasons, above the legend
+    drawn = np.argwhere((255 - left).sum(axis=2) > 30)
+    height, width = drawn.max(axis=0) - drawn.min(axis=0)
+    assert height > 350 and width > 450, (height, width)  # the scene fills its panel
+    purple = np.array([int(PALETTE["refused"][i:i + 2], 16) for i in (1, 3, 5)])
+    assert (np.abs(left - purple).sum(axis=2) < 90).sum() > 5000  # and the refused faces are drawn

@@ -1054,8 +1054,8 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
         ax.set_title(title, fontsize=11)
         scene = _scene(view, which, d)
         if scene is None:
-            why = "no clamp was selected" if sel["clamp"] is None else "no concrete clamp pose was computed"
-            ax.text2D(0.5, 0.5, f"nothing in the vise: {why} ({sel['status']})", transform=ax.transAxes, ha="center")
+            empty = "no clamp was selected" if sel["clamp"] is None else "no concrete clamp pose was computed"
+            ax.text2D(0.5, 0.5, f"nothing in the vise: {empty} ({sel['status']})", transform=ax.transAxes, ha="center")
             ax.set_axis_off()
             continue
         _draw_view(ax, scene, cam, d)
