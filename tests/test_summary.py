@@ -116,3 +116,57 @@ def test_summary_bad_input(tmp_path):
     junk.write_text('{"a": 1}\nnot json\n')
     r = runner.invoke(app, ["summary", str(junk)])
     assert r.exit_code == 2 and "no gripselect.batch/1 records (2 other line(s))" in r.stderr
+
+
+def test_batch_reports_become_the_summary_thumbnails(tmp_path):
+    pytest.importorskip("plotly", reason="batch --reports needs gripselect[report] (plotly)")
+    pytest.importorskip("matplotlib", reason="batch --reports needs gripselect[report] (matplotlib)")
+    from PIL import Image
+
+    parts = tmp_path / "parts"
+    (parts / "a").mkdir(parents=True)
+    (parts / "b").mkdir()
+    (parts / "a" / "block.flat").write_text(box(1, 1, 3, name="block"))
+    (parts / "b" / "block.flat").write_text(box(1, 2, 3, name="block"))  # the same stem
+    (parts / "wide.flat").write_text(box(10, 10, 10, name="wide"))  # refused: its picture shows why
+    out, reports = tmp_path / "r.jsonl", tmp_path / "reports"
+    r = runner.invoke(app, ["batch", str(parts), "-o", str(out), "-j", "1", "--no-progress", "--reports", str(reports),
+                            *DEVICES])
+    assert r.exit_code == 0, r.output
+    recs = _records(out)
+    by_path = {rec["path"]: rec for rec in map(json.loads, out.read_text().splitlines())}
+    names = sorted(Path(rec["reports"]["html"]).name for rec in by_path.values())
+    assert len(set(names)) == 3 and "wide.html" in names
+    assert sum(n.startswith("block-") for n in names) == 2  # disambiguated by the path
+    for rec in by_path.values():
+        html, png = Path(rec["reports"]["html"]), Path(rec["reports"]["png"])
+        assert html.parent == reports.resolve() and html.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
+        assert Image.open(png).width == 1600 and "report_error" not in rec
+    assert recs["wide.flat"]["status"] in ("no_clamp", "no_grip")
+    page = tmp_path / "summary.html"
+    r = runner.invoke(app, ["summary", str(out), "--html", str(page)])
+    assert r.exit_code == 0, r.output
+    text = page.read_text(encoding="utf-8")
+    import base64
+    import re
+
+    thumbs = re.findall(r'<a href="([^"]+)"><img class="thumb" alt="[^"]+" src="data:image/png;base64,([^"]+)">', text)
+    assert len(thumbs) == 3
+    for href, data in thumbs:
+        assert (tmp_path / href).resolve() in {Path(rec["reports"]["html"]) for rec in by_path.values()}
+        assert Image.open(io.BytesIO(base64.b64decode(data))).width == 320  # a thumbnail, not the 1600 px picture
+    # without the report extra, --reports is refused before any part is planned
+    import sys
+
+    saved = sys.modules.get("plotly")
+    sys.modules["plotly"] = None
+    try:
+        r = runner.invoke(app, ["batch", str(parts), "-o", str(tmp_path / "x.jsonl"), "--no-progress",
+                                "--reports", str(tmp_path / "x"), *DEVICES])
+    finally:
+        if saved is None:
+            sys.modules.pop("plotly", None)
+        else:
+            sys.modules["plotly"] = saved
+    assert r.exit_code == 2 and "install gripselect[report]" in r.stderr
+    assert not (tmp_path / "x.jsonl").exists() or not (tmp_path / "x.jsonl").read_text()

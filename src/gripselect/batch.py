@@ -413,8 +413,34 @@ def _set_memory_limit(memory_mb: float | None) -> str | None:
     return None
 
 
-def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
-    """Plan one part in this process: (status, the plan/1 dict (or plans/1), timings)."""
+def _write_reports(result, reports: Mapping[str, str] | None, out: dict) -> None:
+    """Write the part's HTML report and PNG picture (``reports``: {"html": path, "png":
+    path}) for the plan ``result``; put the paths written in ``out["reports"]`` and any
+    failure in ``out["report_error"]`` (the plan stands either way)."""
+    if not reports or result is None:
+        return
+    from .report.html import write_html, write_png
+
+    written = {}
+    try:
+        for kind, writer in (("html", write_html), ("png", write_png)):
+            if reports.get(kind):
+                writer(result, reports[kind])
+                written[kind] = reports[kind]
+    except MemoryError:
+        raise
+    except Exception as exc:  # a report that cannot be drawn must not lose the plan
+        out["report_error"] = f"{type(exc).__name__}: {exc}"
+    out["reports"] = written or None
+
+
+def _plan_part(path: str, options: Mapping, reports: Mapping[str, str] | None = None,
+               out: dict | None = None) -> tuple[str, dict, dict]:
+    """Plan one part in this process: (status, the plan/1 dict (or plans/1), timings).
+    With ``reports`` ({"html": path, "png": path}) also write the report and picture of
+    the plan (for ``--rest-on all``: the first stable pose with status ok, else the
+    first), noting the paths in ``out``."""
+    out = {} if out is None else out
     from .planner import plan, plan_all
     from .poses import GraspOptions
     from .readers import read_part
@@ -449,9 +475,13 @@ def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
                     timings[k] = timings.get(k, 0.0) + v
         statuses = [p.selection.status for p in plans]
         status = "ok" if "ok" in statuses else (statuses[0] if statuses else "no_grip")
+        if plans:
+            _write_reports(plans[statuses.index(status)] if status in statuses else plans[0], reports, out)
         return status, {"schema": "gripselect.plans/1", "plans": [plan_to_dict(p) for p in plans]}, timings
     result = plan(path, rest_on=s.rest_on, units=s.units, **kwargs)
-    return result.selection.status, plan_to_dict(result), dict(result.timings)
+    doc = plan_to_dict(result)
+    _write_reports(result, reports, out)
+    return result.selection.status, doc, dict(result.timings)
 
 
 def _run_task(task: Mapping) -> dict:
@@ -464,7 +494,7 @@ def _run_task(task: Mapping) -> dict:
     out: dict = {"op": "result", "id": task["id"], "status": "error", "error": None, "error_type": None,
                  "plan": None, "timings": None, "restart": False}
     try:
-        status, doc, timings = _plan_part(task["path"], task["options"])
+        status, doc, timings = _plan_part(task["path"], task["options"], task.get("reports"), out)
         out.update(status=status, plan=doc, timings=timings)
     except MemoryError:
         gc.collect()
@@ -940,6 +970,10 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
     }
     if reply.get("traceback"):
         rec["traceback"] = reply["traceback"]
+    if task.get("reports") is not None:  # batch --reports
+        rec["reports"] = reply.get("reports")
+        if reply.get("report_error"):
+            rec["report_error"] = reply["report_error"]
     return rec
 
 
@@ -955,6 +989,7 @@ def run_batch(
     progress: bool | Callable[[Mapping], None] = True,
     console=None,
     full: bool = False,
+    reports: str | Path | None = None,
 ) -> BatchSummary:
     """Plan every part under ``inputs``, appending one record per part to ``output``.
 
@@ -967,6 +1002,10 @@ def run_batch(
     full : keep each part's whole plan (gripselect.plan/1, ≈ 30 KB) in its record; by
         default a record keeps the compact summary (gripselect.plan-summary/1: the
         selection with its poses, the deciding reason, counts per status and code).
+    reports : a folder: each planned part's HTML report and PNG picture are also
+        written there, as ``STEM.html`` and ``STEM.png`` (``STEM-<8 hex digits of the path's sha256>``
+        when two parts of the batch share a stem), and the record's ``reports`` names them
+        (``gripselect summary`` links them).  Needs the report extra (plotly, matplotlib).
     progress : True for a rich progress bar on stderr, False for none, or a callable
         that receives each record as it is written.
     Raises a GripselectError (UsageError, DeviceError, …) for bad settings or inputs
@@ -982,6 +1021,17 @@ def run_batch(
         raise UsageError(f"--jobs must be at least 1, found {jobs}")
     if limits.timeout_s is not None and limits.timeout_s <= 0:
         raise UsageError(f"--timeout must be positive, found {limits.timeout_s:g}")
+    report_dir = None
+    if reports is not None:
+        from .extras import check_outputs
+
+        check_outputs(html=True, png=True)
+        report_dir = Path(reports).resolve()
+        try:
+            report_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--reports {reports}: cannot create the folder ({exc.strerror or exc})") from None
+        stems = Counter(p.stem for p in paths)
     out_path = Path(output)
     out = _Output(out_path)
     try:
@@ -1008,8 +1058,12 @@ def run_batch(
                 summary.statuses[known.status] += 1
                 summary.reasons.update(known.reasons)
                 continue
-            tasks.append({"id": i, "path": display, "display": display, "sha256": sha,
-                          "options": settings.to_dict()})
+            task = {"id": i, "path": display, "display": display, "sha256": sha, "options": settings.to_dict()}
+            if report_dir is not None:
+                tag = hashlib.sha256(display.encode("utf-8")).hexdigest()[:8]  # of the path: stable on reruns
+                stem = p.stem if stems[p.stem] == 1 else f"{p.stem}-{tag}"
+                task["reports"] = {"html": str(report_dir / f"{stem}.html"), "png": str(report_dir / f"{stem}.png")}
+            tasks.append(task)
         cad = any(Path(t["path"]).suffix.lower() in _CAD_SUFFIXES for t in tasks)
         if not tasks:
             source: Iterator[tuple[dict, dict]] = iter(())
@@ -1113,7 +1167,7 @@ def summary_tables(summary: BatchSummary) -> list:
         t.add_row("[dim]throughput[/dim]", f"{summary.throughput:.2f} parts/s", f"{summary.seconds:.1f} s")
     tables = [t]
     if summary.reasons:
-        r = Table(title="deciding reasons: one per part not planned ok (parts per code)")
+        r = Table(title="deciding reasons (one per part)", min_width=36)
         r.add_column("code")
         r.add_column("parts", justify="right")
         for code, n in summary.reasons.most_common():

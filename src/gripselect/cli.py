@@ -285,6 +285,7 @@ def batch(
     max_faces: Optional[int] = MAX_FACES_OPT,
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
     full: bool = typer.Option(False, "--full", help="Keep each part's whole plan (gripselect.plan/1) in its record, not the compact summary."),
+    reports: Optional[Path] = typer.Option(None, "--reports", help="Also write each planned part's HTML report and PNG into this folder, as STEM.html and STEM.png, for `gripselect summary --html` (needs gripselect[report])."),
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
     _check_choices(material=material, scoring=scoring, posing=posing)
@@ -300,7 +301,8 @@ def batch(
     if scheduler is not None and jobs is not None:
         sys.stderr.write("note: --jobs is ignored with --scheduler (the cluster's workers run the parts)\n")
     summary = run_batch(inputs, output, settings, jobs=jobs, scheduler=scheduler, limits=limits,
-                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True), full=full)
+                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True), full=full,
+                        reports=reports)
     for table in summary_tables(summary):
         _out.print(table)
     if summary.malformed_lines:

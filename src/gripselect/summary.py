@@ -207,6 +207,9 @@ class PartRow:
     grip: int | None
     grip_width_mm: float | None
     clamp: int | None
+    #: the part's report and picture as the batch wrote them (``batch --reports``), or None
+    report_html: str | None = None
+    report_png: str | None = None
 
 
 def read_records(path: str | Path) -> tuple[list[dict], int]:
@@ -262,9 +265,11 @@ def part_rows(records: Iterable[Mapping]) -> list[PartRow]:
         grip, width = _selected(rec, "grip")
         clamp, _ = _selected(rec, "clamp")
         path = str(rec.get("path"))
+        written = rec.get("reports") if isinstance(rec.get("reports"), Mapping) else {}
         rows.append(PartRow(path=path, name=Path(path).name, status=str(rec.get("status")), reason=why.get("code") or "",
                             reason_candidate=why.get("candidate"), reason_message=why.get("message") or "",
-                            seconds=rec.get("seconds"), grip=grip, grip_width_mm=width, clamp=clamp))
+                            seconds=rec.get("seconds"), grip=grip, grip_width_mm=width, clamp=clamp,
+                            report_html=written.get("html"), report_png=written.get("png")))
     return rows
 
 
@@ -336,10 +341,12 @@ def rows_csv(rows: Sequence[PartRow]) -> str:
 
 
 def _report_files(row: PartRow, reports: Path | None) -> tuple[Path | None, Path | None]:
-    """(report.html, picture.png) for a part: ``<stem>.html`` / ``<stem>.png`` (also
-    ``<stem>-report.html``) in ``reports`` or beside the part file."""
+    """(report.html, picture.png) for a part: the files its record names (``batch
+    --reports``), else ``<stem>.html`` / ``<stem>.png`` (also ``<stem>-report.html``) in
+    ``reports`` or beside the part file."""
     stem = Path(row.path).stem
-    html = png = None
+    html = Path(row.report_html) if row.report_html and Path(row.report_html).is_file() else None
+    png = Path(row.report_png) if row.report_png and Path(row.report_png).is_file() else None
     for folder in [d for d in (reports, Path(row.path).parent) if d is not None]:
         for name in (f"{stem}.html", f"{stem}-report.html"):
             if html is None and (folder / name).is_file():
@@ -347,6 +354,29 @@ def _report_files(row: PartRow, reports: Path | None) -> tuple[Path | None, Path
         if png is None and (folder / f"{stem}.png").is_file():
             png = folder / f"{stem}.png"
     return html, png
+
+
+THUMB_PX = 320  # the width of a part's thumbnail on the summary page
+
+
+def _thumbnail(png: Path) -> bytes:
+    """The PNG at most THUMB_PX wide (the pictures are 1600 px: a catalog page of full
+    pictures would weigh ~200 KB a part), or the file as it is when pillow is missing."""
+    data = png.read_bytes()
+    try:
+        from PIL import Image
+    except ImportError:
+        return data
+    try:
+        with Image.open(io.BytesIO(data)) as img:
+            if img.width <= THUMB_PX:
+                return data
+            img.thumbnail((THUMB_PX, THUMB_PX * img.height // max(img.width, 1) + 1))
+            buf = io.BytesIO()
+            img.save(buf, format="PNG", optimize=True)
+            return buf.getvalue()
+    except OSError:  # not a picture pillow can read: show it as it is
+        return data
 
 
 def summary_html(rows: Sequence[PartRow], *, title: str = "gripselect catalog", reports: Path | None = None,
@@ -397,7 +427,7 @@ def summary_html(rows: Sequence[PartRow], *, title: str = "gripselect catalog", 
         report, png = _report_files(r, reports)
         thumb = ""
         if png is not None:
-            data = base64.b64encode(png.read_bytes()).decode("ascii")
+            data = base64.b64encode(_thumbnail(png)).decode("ascii")
             thumb = f'<img class="thumb" alt="{_h.escape(r.name)}" src="data:image/png;base64,{data}">'
         if report is not None:
             thumb = f'<a href="{_h.escape(link(report))}">{thumb or "report"}</a>'
