@@ -134,3 +134,13 @@ def test_readme_snippet_runs(tmp_path, size, selected):
     assert "kg of steel" in text
     if selected:
         assert "[[" in text  # the 4 × 4 pose
+
+
+def test_public_functions_document_returns_and_raises():
+    from gripselect.part import MassProperties
+
+    funcs = [gripselect.plan, gripselect.part_from_object, gripselect.load_gripper, gripselect.load_vise,
+             gripselect.load_setup, Part.face, Part.resolve, MassProperties.mass]
+    for f in funcs:
+        doc = f.__doc__ or ""
+        assert "Returns" in doc and "Raises" in doc, f.__qualname__

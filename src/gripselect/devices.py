@@ -387,7 +387,19 @@ def builtin_devices() -> dict[str, Path]:
 
 
 def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise:
-    """Load a device by built-in name or file path (relative to ``base`` if given)."""
+    """Load a device by built-in name or file path (relative to ``base`` if given).
+
+    Returns
+    -------
+    Gripper or Vise, as the file's ``kind`` says; validated, in mm.
+
+    Raises
+    ------
+    DeviceError
+        for an unknown name (with the nearest built-in: "did you mean …"), a file that
+        is missing or not TOML, or a field that is missing, unknown or out of range
+        (the message names the file and the field).
+    """
     spec_s = str(spec)
     builtins = builtin_devices()
     if not spec_s.strip():
@@ -415,6 +427,17 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
 
 
 def load_gripper(spec: str | Path, *, base: Path | None = None) -> Gripper:
+    """Load a gripper by built-in name (``gripselect devices``) or device file.
+
+    Returns
+    -------
+    Gripper
+
+    Raises
+    ------
+    DeviceError
+        as :func:`load_device`, or when the device is a vise.
+    """
     dev = load_device(spec, base=base)
     if not isinstance(dev, Gripper):
         raise DeviceError(f"device {spec} is a {dev.kind}, not a gripper")
@@ -422,6 +445,17 @@ def load_gripper(spec: str | Path, *, base: Path | None = None) -> Gripper:
 
 
 def load_vise(spec: str | Path, *, base: Path | None = None) -> Vise:
+    """Load a vise by built-in name (``gripselect devices``) or device file.
+
+    Returns
+    -------
+    Vise
+
+    Raises
+    ------
+    DeviceError
+        as :func:`load_device`, or when the device is a gripper.
+    """
     dev = load_device(spec, base=base)
     if not isinstance(dev, Vise):
         raise DeviceError(f"device {spec} is a {dev.kind}, not a vise")
@@ -493,7 +527,18 @@ def _setup_device(f: _Fields, key: str, loader, p: Path):
 
 
 def load_setup(path: str | Path) -> Setup:
-    """Load a setup (cell) file: gripper, vise, the part's pose and the exposed entities."""
+    """Load a setup (cell) file: gripper, vise, the part's pose and the exposed entities.
+
+    Returns
+    -------
+    Setup
+        its devices loaded (relative device paths are taken from the setup's folder).
+
+    Raises
+    ------
+    DeviceError
+        for a missing file, a bad field, or a device that cannot be loaded.
+    """
     p = Path(path)
     if not p.exists():
         raise DeviceError(f"{path}: no such setup file")

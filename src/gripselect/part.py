@@ -185,11 +185,19 @@ class MassProperties:
     exact: bool
 
     def mass(self, density: float | str) -> float:
-        """The mass in kg at ``density``: kg/m³ (7850) or a material name (``steel``, see
+        """The mass at ``density``: kg/m³ (7850) or a material name (``steel``, see
         :data:`gripselect.devices.MATERIALS`).
 
-        Raises UsageError for a density that is not a positive finite number or an
-        unknown material."""
+        Returns
+        -------
+        float, kg
+
+        Raises
+        ------
+        UsageError
+            for a density that is not a positive finite number, or an unknown material
+            (with the nearest name: "did you mean …").
+        """
         return self.volume * 1e-9 * _density(density)
 
     __call__ = mass  # part.mass(7850): part.mass is this object
@@ -280,13 +288,34 @@ class Part:
         return {f.name: f for f in self.faces}
 
     def face(self, name: str) -> Face:
+        """The face called ``name`` (``f4``, ``r2``).
+
+        Returns
+        -------
+        Face
+
+        Raises
+        ------
+        SetupError
+            when the part has no such face (the message gives the range of its names).
+        """
         try:
             return self.face_by_name[name]
         except KeyError:
             raise SetupError(f"part {self.name} has no face {name!r} (faces: {_name_range(self.faces)})") from None
 
     def resolve(self, entity: str) -> tuple[str, ...]:
-        """The faces an entity name touches: a face itself, a surface's faces, an edge's faces."""
+        """The faces an entity name touches: a face itself, a surface's faces, an edge's faces.
+
+        Returns
+        -------
+        tuple of str, face names
+
+        Raises
+        ------
+        SetupError
+            when the part names no such entity (the message lists the kinds it names).
+        """
         try:
             return self.entities[entity]
         except KeyError:
