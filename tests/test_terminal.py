@@ -112,11 +112,19 @@ def test_short_options():
     (["-g", "cdws-gripper", "--material", "stel"], "unknown material 'stel' (did you mean 'steel'?)"),
     (["-g", "cdws-gripper", "--scoring", "robst"], "unknown scoring 'robst' (did you mean 'robust'?)"),
     (["-g", "cdws-gripper", "--posing", "bets"], "unknown posing 'bets' (did you mean 'best'?)"),
+    (["-g", "cdws-gripper", "--rest-on", "autoo"], "unknown --rest-on 'autoo' (did you mean 'auto'?)"),
+    (["-g", "cdws-gripper", "--materal", "steel"], "No such option: --materal (Possible options: --material)"),
 ])
 def test_did_you_mean(args, message):
     r = runner.invoke(app, ["plan", CUBE, *args])
     assert r.exit_code == 2, r.output
     assert message in r.stderr
+
+
+def test_rest_on_faces_and_directions_are_not_taken_for_typos():
+    for rest in ("f4", "-z", "z", "0,0,-1", "auto", "all"):
+        r = runner.invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "--rest-on", rest, "--json"])
+        assert "unknown --rest-on" not in r.stderr, (rest, r.stderr)
 
 
 def test_no_suggestion_for_a_far_name():

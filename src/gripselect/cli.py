@@ -7,6 +7,7 @@ Exit codes: 0 a selection was made; 1 nothing is feasible (the reasons are print
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import List, Optional
@@ -14,7 +15,7 @@ from typing import List, Optional
 import typer
 from rich.console import Console
 
-from .errors import GripselectError
+from .errors import GripselectError, UsageError
 
 app = typer.Typer(
     add_completion=False,
@@ -57,15 +58,24 @@ def _root(version: bool = typer.Option(False, "--version", callback=_show_versio
     pass
 
 
-def _check_choices(material: Optional[str] = None, scoring: Optional[str] = None, posing: Optional[str] = None) -> None:
+def _check_choices(material: Optional[str] = None, scoring: Optional[str] = None, posing: Optional[str] = None,
+                   rest_on: Optional[str] = None) -> None:
     """Unknown option values fail before any work, with the nearest name ("did you mean")."""
     from .devices import MATERIALS
     from .score import SCORERS
-    from .suggest import check_choice
+    from .suggest import check_choice, did_you_mean
 
     check_choice("material", material, sorted(MATERIALS))
     check_choice("scoring", scoring, list(SCORERS))
     check_choice("posing", posing, ["auto", "all", "best"])
+    # --rest-on: a face or entity name has a digit (f4, S2), a direction is an axis or x,y,z;
+    # a word near auto / all is a typo of one of them
+    if rest_on is not None and rest_on not in ("auto", "all") and not any(ch.isdigit() for ch in rest_on) \
+            and not re.fullmatch(r"\s*[+-]?\s*[xyzXYZ]\s*", rest_on):
+        near = did_you_mean(rest_on, ["auto", "all"])
+        if near:
+            raise UsageError(f"unknown --rest-on {rest_on!r}{near}; give a face (f4), a direction pointing down "
+                             "(-z, 0,0,-1), auto or all")
 
 
 def _limits(max_faces: Optional[int], max_file_mb: Optional[float]):
@@ -162,7 +172,7 @@ def plan(
     verbose: bool = typer.Option(False, "--verbose", "-v", help="List every candidate (not only the best 20) and the seconds per stage."),
 ) -> None:
     """Plan the grip and the clamp for a part: the thesis' five stages, with every candidate's failures."""
-    _check_choices(material=material, scoring=scoring, posing=posing)
+    _check_choices(material=material, scoring=scoring, posing=posing, rest_on=rest_on)
     from .planner import plan as run_plan
     from .poses import GraspOptions
     from .report.jsonout import dumps, plan_to_dict
@@ -288,7 +298,7 @@ def batch(
     reports: Optional[Path] = typer.Option(None, "--reports", help="Also write each planned part's HTML report and PNG into this folder, as STEM.html and STEM.png, for `gripselect summary --html` (needs gripselect[report])."),
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
-    _check_choices(material=material, scoring=scoring, posing=posing)
+    _check_choices(material=material, scoring=scoring, posing=posing, rest_on=rest_on)
     from rich.console import Console
 
     from .batch import Settings, WorkerLimits, run_batch, summary_tables
