@@ -170,3 +170,25 @@ def test_batch_reports_become_the_summary_thumbnails(tmp_path):
             sys.modules["plotly"] = saved
     assert r.exit_code == 2 and "install gripselect[report]" in r.stderr
     assert not (tmp_path / "x.jsonl").exists() or not (tmp_path / "x.jsonl").read_text()
+
+
+def test_deciding_reason_of_a_failed_hand_over():
+    # status no_handover (from the hand-over check): the best grip passed over decides
+    doc = {"candidates": [{"id": 1, "faces": ["f1", "f4"]}, {"id": 2, "faces": ["f2", "f5"]}],
+           "selection": {"status": "no_handover", "clamp": {"candidate": 1}, "grip": None,
+                         "reasons": ["no practical grip works with clamp #1"],
+                         "skipped": [{"candidate": 2, "reason": "its contact patches come within 5 mm of the jaws'"},
+                                     {"candidate": 1, "reason": "shares face f1 with clamp #1"}]}}
+    why = deciding_reason(doc, "no_handover")
+    assert why == {"code": "handover_patches", "candidate": 2, "faces": ["f2", "f5"],
+                   "message": "its contact patches come within 5 mm of the jaws'"}
+    doc["selection"]["skipped"] = [{"candidate": 2, "reason": "the gripper hits the vise at release"}]
+    assert deciding_reason(doc, "no_handover")["code"] == "handover_bodies"
+    doc["selection"]["skipped"] = []
+    assert deciding_reason(doc, "no_handover") == {"code": "no_handover", "candidate": None, "faces": None,
+                                                   "message": "no practical grip works with clamp #1"}
+    # a batch record, compact or full, gives the same deciding reason
+    doc["selection"]["skipped"] = [{"candidate": 2, "reason": "shares face f2 with clamp #1"}]
+    for plan_doc in (doc, compact_plan(doc)):
+        rec = {"schema": "gripselect.batch/1", "status": "no_handover", "plan": plan_doc}
+        assert deciding_reason(rec)["code"] == "shares_face" and deciding_reason(rec)["candidate"] == 2

@@ -13,6 +13,10 @@ The deciding reason of a part:
   overlap, then the lowest id; its first failure code (the first filter it failed) is
   the reason.  When that device had practical candidates, none of which works with the
   other device, the reason is ``interference``; without candidates, ``no_candidates``.
+- ``no_handover`` (practical grips and clamps, but no grip works with the selected
+  clamp): the best grip passed over decides; its code says what stopped it
+  (``handover_patches``: its pads too near the jaws' patches, ``handover_bodies``: the
+  gripper hits the vise, ``shares_face``), else ``no_handover``.
 - ``error``: the error type (``ReadError``, …); ``timeout`` / ``memory``: the status;
   ``crashed``: the signal.
 - ``ok``: none.
@@ -95,6 +99,28 @@ def best_refused_of_plan(plan, side: str) -> dict | None:
     return best_refused(mini, side)
 
 
+#: what stopped a hand-over (status ``no_handover``), by the words of the skipped grip's reason
+_HANDOVER_CODES = (("contact patches", "handover_patches"), ("hits the vise", "handover_bodies"),
+                   ("collide with the vise", "handover_bodies"), ("shares face", "shares_face"))
+
+
+def _handover_reason(doc: Mapping) -> dict:
+    """``no_handover``: practical grips and clamps, but no grip works with the clamp; the
+    best grip passed over (the first ``selection.skipped``) decides, with the code of
+    what stopped it."""
+    sel = doc.get("selection") or {}
+    skipped = [x for x in sel.get("skipped") or [] if isinstance(x, Mapping)]
+    if not skipped:
+        return {"code": "no_handover", "candidate": None, "faces": None,
+                "message": "; ".join(sel.get("reasons") or []) or "no grip works with the clamp"}
+    first = skipped[0]
+    why = str(first.get("reason") or "")
+    code = next((c for words, c in _HANDOVER_CODES if words in why), "no_handover")
+    cid = first.get("candidate")
+    faces = next((c.get("faces") for c in doc.get("candidates") or [] if c.get("id") == cid), None)
+    return {"code": code, "candidate": cid, "faces": list(faces) if faces else None, "message": why}
+
+
 def deciding_reason(record_or_plan: Mapping, status: str | None = None) -> dict | None:
     """The one reason that decided a part (see the module's docstring).
 
@@ -112,11 +138,13 @@ def deciding_reason(record_or_plan: Mapping, status: str | None = None) -> dict 
             return {"code": code, "candidate": None, "faces": None, "message": str(rec.get("error") or "")}
     else:
         plans = _plans(rec)
-    if status not in ("no_grip", "no_clamp"):
+    if status not in ("no_grip", "no_clamp", "no_handover"):
         return None
     doc = plans[0] if plans else {}
     if doc.get("schema") == SUMMARY_SCHEMA:
         return doc.get("deciding")
+    if status == "no_handover":
+        return _handover_reason(doc)
     side = "grip" if status == "no_grip" else "clamp"
     cands = doc.get("candidates") or []
     if not cands:
@@ -288,7 +316,7 @@ def summary_table(rows: Sequence[PartRow]):
     t.add_column("status", no_wrap=True)
     t.add_column("deciding reason", no_wrap=True)
     t.add_column("s", justify="right", no_wrap=True)
-    style = {"ok": "green", "no_grip": "yellow", "no_clamp": "yellow"}
+    style = {"ok": "green", "no_grip": "yellow", "no_clamp": "yellow", "no_handover": "yellow"}
     for r in rows:
         why = r.reason + (f" (#{r.reason_candidate})" if r.reason_candidate is not None else "")
         t.add_row(r.name, Text(r.status, style=style.get(r.status, "red")), why,
@@ -446,7 +474,7 @@ body{{font-family:system-ui,sans-serif;margin:1.5em;color:#222}}
 .plot{{height:320px}} table{{border-collapse:collapse;margin-top:1em}}
 td,th{{border-bottom:1px solid #ddd;padding:.3em .6em;text-align:left;vertical-align:middle}}
 .num{{text-align:right}} .thumb{{width:160px;display:block}}
-.st-ok{{color:#00795a}} .st-no_grip,.st-no_clamp{{color:#a05a00}} .st-error,.st-timeout,.st-memory,.st-crashed{{color:#b00020}}
+.st-ok{{color:#00795a}} .st-no_grip,.st-no_clamp,.st-no_handover{{color:#a05a00}} .st-error,.st-timeout,.st-memory,.st-crashed{{color:#b00020}}
 </style>
 <script>{get_plotlyjs()}</script></head>
 <body><h1>{_h.escape(title)}</h1>
