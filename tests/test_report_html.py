@@ -683,3 +683,18 @@ def test_png_of_a_part_refused_by_both_devices_keeps_its_views_full_size(tmp_pat
     assert height > 350 and width > 450, (height, width)  # the scene fills its panel
     purple = np.array([int(PALETTE["refused"][i:i + 2], 16) for i in (1, 3, 5)])
     assert (np.abs(left - purple).sum(axis=2) < 90).sum() > 5000  # and the refused faces are drawn
+
+
+
+def test_no_best_refused_when_the_device_has_practical_candidates(tmp_path):
+    # the bundled shaft: practical grips, but each interferes with the clamp (no_grip). The
+    # grip side must not show a failed candidate as the "best refused" one
+    shaft = str(resources.files("gripselect") / "examples" / "shaft.flat")
+    p = plan(shaft, gripper="robotiq-2f85", vise="cdws-vise", rest_on="auto")
+    assert p.selection.status == "no_grip" and any(e.practical for e in p.grips)
+    assert view_model(p)["selection"]["refused"] == {"grip": None, "clamp": None}
+    from PIL import Image
+
+    img = np.asarray(Image.open(write_png(p, tmp_path / "s.png")).convert("RGB")).astype(int)
+    purple = np.array([int(PALETTE["refused"][i:i + 2], 16) for i in (1, 3, 5)])
+    assert (np.abs(img - purple).sum(axis=2) < 40).sum() < 50  # nothing drawn as refused

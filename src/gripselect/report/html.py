@@ -402,12 +402,18 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
     sel = plan.selection
     from ..summary import best_refused_of_plan
 
+    def refused(side: str, chosen) -> dict | None:
+        # a device with nothing practical: the candidate that came closest, and why not (a
+        # device whose practical candidates were left out by the other's choice has none)
+        evals = plan.grips if side == "grip" else plan.clamps
+        if chosen is not None or evals is None or any(e.practical for e in evals):
+            return None
+        return best_refused_of_plan(plan, side)
+
     selection = {
         "status": sel.status, "grip": sel.grip, "clamp": sel.clamp,
         "grip_pose": sel.grip_pose, "clamp_pose": sel.clamp_pose, "reasons": list(sel.reasons),
-        # what to show when nothing was selected: the candidate that came closest, and why not
-        "refused": {"grip": best_refused_of_plan(plan, "grip") if sel.grip is None else None,
-                    "clamp": best_refused_of_plan(plan, "clamp") if sel.clamp is None else None},
+        "refused": {"grip": refused("grip", sel.grip), "clamp": refused("clamp", sel.clamp)},
     }
     # initial cameras: show each role present as much as possible
     normals, areas = _triangle_geometry(part, part2scene)
