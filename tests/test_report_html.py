@@ -686,15 +686,19 @@ def test_png_of_a_part_refused_by_both_devices_keeps_its_views_full_size(tmp_pat
 
 
 
-def test_no_best_refused_when_the_device_has_practical_candidates(tmp_path):
-    # the bundled shaft: practical grips, but each interferes with the clamp (no_grip). The
-    # grip side must not show a failed candidate as the "best refused" one
-    shaft = str(resources.files("gripselect") / "examples" / "shaft.flat")
-    p = plan(shaft, gripper="robotiq-2f85", vise="cdws-vise", rest_on="auto")
-    assert p.selection.status == "no_grip" and any(e.practical for e in p.grips)
-    assert view_model(p)["selection"]["refused"] == {"grip": None, "clamp": None}
+
+def test_no_best_refused_when_the_device_has_practical_candidates(tmp_path, cube_plan):
+    # practical grips, none selected (each interferes with the clamp: status no_grip, or
+    # main's no_handover): the grip side must not show a failed candidate as the closest.
+    # The selection is set by hand so that the test does not hang on one part's outcome.
+    import dataclasses
+
     from PIL import Image
 
+    p = dataclasses.replace(cube_plan, selection=dataclasses.replace(cube_plan.selection, grip=None, grip_pose=None,
+                                                                     status="no_grip"))
+    assert any(e.practical for e in p.grips) and any(e.failures for e in p.grips)
+    assert view_model(p)["selection"]["refused"] == {"grip": None, "clamp": None}
     img = np.asarray(Image.open(write_png(p, tmp_path / "s.png")).convert("RGB")).astype(int)
     purple = np.array([int(PALETTE["refused"][i:i + 2], 16) for i in (1, 3, 5)])
     assert (np.abs(img - purple).sum(axis=2) < 40).sum() < 50  # nothing drawn as refused
