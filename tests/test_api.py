@@ -100,10 +100,14 @@ def test_mass_in_kg_and_mass_properties():
 
 def test_short_reprs():
     p = plan(CUBE, gripper="cdws-gripper", vise="cdws-vise", rest_on="f4", expose=["S2"], scoring="seed")
-    for obj in (p, p.part, p.part.faces[0], p.part.mass, p.candidates[0], p.selected_grip):
+    for obj in (p, p.part, p.part.faces[0], p.part.mass, p.candidates[0], p.selected_grip, p.grips[0], p.grips[1],
+                p.clamps[0], p.setup, p.setup.gripper, p.setup.vise, p.placement):
         text = repr(obj)
         assert len(text) < 200 and "\n" not in text and "array(" not in text, text
     assert repr(p) == "<gripselect.Plan(part 'Cuboid', 3 candidates, status ok, grip #2, clamp #1)>"
+    assert repr(p.grips[0]) == "<Evaluation #1 as grip with 'cdws-gripper': failed: bad_orientation, 0 pose(s)>"
+    assert repr(p.setup) == "<gripselect.Setup: gripper 'cdws-gripper', vise 'cdws-vise', rest_on 'f4', expose S2>"
+    assert repr(p.setup.gripper) == "<gripselect.Gripper 'cdws-gripper': opens 0–190.5 mm, grip force 200 N>"
     assert re.fullmatch(r"<gripselect.Part 'Cuboid' \(flat, in\): 6 faces \(6 planar\), 12 triangles, 127 × 127 × 127 mm, volume 2\.04838e\+06 mm³>", repr(p.part))
 
 

@@ -107,6 +107,13 @@ class Evaluation:
     def codes(self) -> tuple[str, ...]:
         return tuple(dict.fromkeys(f.code for f in self.failures))
 
+    def __repr__(self) -> str:
+        # short, as trimesh's: the whole record (poses, messages) is in the fields
+        state = ("not evaluated" if self.pending else "practical" if not self.failures
+                 else "failed: " + ", ".join(self.codes))
+        return (f"<Evaluation #{self.candidate} as {self.role} with {self.device!r}: {state}, "
+                f"{len(self.poses)} pose(s)>")
+
 
 def _width_failures(c: Candidate, device: Gripper | Vise, tol: Tolerances) -> list[Failure]:
     out = []

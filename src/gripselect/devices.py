@@ -215,8 +215,23 @@ _VISE_FIELDS = {
 }
 
 
-@dataclass(frozen=True)
-class Gripper:
+class _ShortRepr:
+    """Short reprs for devices and setups, as trimesh's: what it is, not every field
+    (``summary()`` and the fields hold the rest)."""
+
+    def __repr__(self) -> str:
+        if isinstance(self, Setup):
+            devs = [f"{d.kind} {d.name!r}" for d in (self.gripper, self.vise) if d is not None]
+            bits = devs + [f"rest_on {self.rest_on!r}"] + ([f"expose {', '.join(self.expose)}"] if self.expose else [])
+            return f"<gripselect.Setup: {', '.join(bits)}>"
+        force = (f"grip force {self.grip_force:.4g} N" if isinstance(self, Gripper)
+                 else f"clamp force {self.clamp_force:.4g} N")
+        return (f"<gripselect.{type(self).__name__} {self.name!r}: opens {self.min_opening:.4g}–{self.max_opening:.4g} mm, "
+                f"{force}>")
+
+
+@dataclass(frozen=True, repr=False)
+class Gripper(_ShortRepr):
     """A parallel-jaw gripper.  Lengths mm, forces N, masses kg.
 
     Geometry in the gripper frame (origin between the pad centres, z = approach, y =
@@ -283,8 +298,8 @@ class Gripper:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "path"} | {"kind": "gripper"}
 
 
-@dataclass(frozen=True)
-class Vise:
+@dataclass(frozen=True, repr=False)
+class Vise(_ShortRepr):
     """A machine vise.  Lengths mm, forces N.
 
     Vise frame: origin at the top of the floor (or parallels) midway between the jaws,
@@ -485,8 +500,8 @@ MATERIALS = {
 # -- setups ----------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Setup:
+@dataclass(frozen=True, repr=False)
+class Setup(_ShortRepr):
     """The cell around one planning job: devices, the part's pose, the task.
 
     rest_on : how the part lies on the table: a face or entity name (that face down),

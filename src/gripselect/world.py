@@ -50,6 +50,11 @@ class Placement:
     def to_world(self, points: np.ndarray) -> np.ndarray:
         return transform_points(self.part2world, points)
 
+    def __repr__(self) -> str:
+        d = ", ".join(f"{x:.3g}" for x in np.asarray(self.down, dtype=float).ravel())
+        prob = "" if self.probability is None else f", probability {self.probability:.3f}"
+        return f"<Placement rest {self.rest!r} on {', '.join(self.faces) or 'no face'}, down ({d}){prob}>"
+
 
 def parse_direction(text: str) -> np.ndarray | None:
     """``-z``, ``+x`` or ``0,0,-1`` → unit vector; None when it is not a direction."""
