@@ -119,3 +119,20 @@ def test_core_alone_plans_a_step_part(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert "core: planned block.step: status ok" in r.stderr
     assert (tmp_path / "plan.json").is_file()
+
+
+def test_demo_without_report_runs_the_trial_and_says_what_to_install(tmp_path):
+    r = subprocess.run([sys.executable, "-c", """
+import importlib.abc, sys
+class Hide(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("plotly", "matplotlib"):
+            raise ModuleNotFoundError(name, name=name)
+sys.meta_path.insert(0, Hide())
+from gripselect.cli import main
+sys.argv = ["gripselect", "demo", "--output", sys.argv[1]]
+main()
+""", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "SELECTOR" in r.stdout and (tmp_path / "cube-plan.json").is_file()
+    assert "need gripselect[report]" in r.stderr and not (tmp_path / "cube.png").exists()

@@ -92,6 +92,7 @@ def test_roles_follow_each_views_priority(cube_plan):
     assert clamp == {"f1": "clamp", "f2": "exposed", "f3": "other", "f4": "clamp", "f5": "grip", "f6": "other"}
 
 
+@pytest.mark.extra("report")
 def test_html_is_self_contained(reports):
     for path in reports.values():
         text = path.read_text(encoding="utf-8")
@@ -112,6 +113,7 @@ def test_html_is_self_contained(reports):
         assert "plotly.js v" in text  # the bundle is inlined
 
 
+@pytest.mark.extra("report")
 def test_html_embeds_the_plan_json(reports, cube_plan):
     text = reports["cube"].read_text(encoding="utf-8")
     doc = json.loads(re.search(r'<script type="application/json" id="gs-plan-data">(.*?)</script>', text, re.S).group(1))
@@ -139,6 +141,7 @@ def test_view_model_poses_match_the_plan(cube_plan):
     assert "vise_boxes" in view["candidates"][0] and "gripper_boxes" in c2
 
 
+@pytest.mark.extra("report")
 def test_verification_is_shown(cube_plan):
     class V:  # what gripselect.sim returns: objects with to_dict()
         def __init__(self, cid, held):
@@ -169,6 +172,7 @@ def _role_pixels(rgb: np.ndarray) -> dict[str, int]:
     return out
 
 
+@pytest.mark.extra("report")
 def test_png(tmp_path, cube_plan, bracket_plan):
     from PIL import Image
 
@@ -184,6 +188,7 @@ def test_png(tmp_path, cube_plan, bracket_plan):
         assert right["clamp"] > 300 and right["exposed"] > 300, (name, right)
 
 
+@pytest.mark.extra("report")
 def test_png_clamp_view_of_a_small_part_in_a_big_vise(tmp_path):
     # a 12 × 10 × 8 mm block in a 200 mm vise whose jaws stand 31 mm high: drawn whole,
     # the vise made the part a speck, hidden behind the near jaw (0 pixels of its exposed
@@ -200,6 +205,7 @@ def test_png_clamp_view_of_a_small_part_in_a_big_vise(tmp_path):
     assert right["exposed"] > 150, right
 
 
+@pytest.mark.extra("report")
 def test_cli_plan_html_png_and_demo(tmp_path, monkeypatch):
     runner = CliRunner()
     html, png = tmp_path / "r" / "cube.html", tmp_path / "r" / "cube.png"
@@ -214,6 +220,7 @@ def test_cli_plan_html_png_and_demo(tmp_path, monkeypatch):
         assert (tmp_path / "out" / name).stat().st_size > 0, name
 
 
+@pytest.mark.extra("report")
 def test_unwritable_path_is_an_error(tmp_path, cube_plan):
     from gripselect.errors import GripselectError
 
@@ -437,6 +444,7 @@ def test_harness_sees_errors_and_requests(browser, tmp_path):
     assert any("example.invalid" in u for u in page.requests(url))
 
 
+@pytest.mark.extra("report")
 @pytest.mark.parametrize("name", ["cube", "bracket"])
 def test_page_loads_clean_offline_and_draws_the_roles(browser, reports, name):
     page, url = _load(browser, reports[name])
@@ -459,6 +467,7 @@ PADS = ("(() => { const t = document.getElementById('gs-grasp').data.find(t => t
         " return JSON.stringify([t.x, t.y, t.z]) })()")
 
 
+@pytest.mark.extra("report")
 def test_selecting_a_candidate_shows_its_poses(browser, reports):
     page, url = _load(browser, reports["cube"])
     assert "the selection" in page.eval("document.getElementById('gs-showing').textContent")
@@ -534,6 +543,7 @@ def test_patches_are_drawn_at_true_size_with_their_areas(cube_plan, bracket_plan
                     assert np.any(np.abs(q - b.center) > b.size / 2), (b.name, q)
 
 
+@pytest.mark.extra("report")
 def test_view_model_marks_not_evaluated_and_best_refused(slab_report, cube_plan):
     p, _ = slab_report
     view = view_model(p)
@@ -548,6 +558,7 @@ def test_view_model_marks_not_evaluated_and_best_refused(slab_report, cube_plan)
     assert view_model(cube_plan)["selection"]["refused"] == {"grip": None, "clamp": None}
 
 
+@pytest.mark.extra("report")
 def test_png_of_a_refused_part_shows_the_best_refused_candidate(tmp_path):
     from PIL import Image
 
@@ -559,6 +570,7 @@ def test_png_of_a_refused_part_shows_the_best_refused_candidate(tmp_path):
     assert near.sum() > 2000, near.sum()
 
 
+@pytest.mark.extra("report")
 def test_html_table_is_best_first_and_labels_unposed(slab_report):
     p, path = slab_report
     text = path.read_text(encoding="utf-8")
@@ -575,6 +587,7 @@ def _visible_ids(page) -> list[int]:
                                 ".filter(r => !r.hidden).map(r => Number(r.dataset.cid)))"))
 
 
+@pytest.mark.extra("report")
 def test_picking_a_grip_shows_it_against_the_selected_clamp(browser, reports, cube_plan):
     from gripselect.collision import boxes_collide, gripper_boxes, vise_boxes
 
@@ -608,6 +621,7 @@ def test_picking_a_grip_shows_it_against_the_selected_clamp(browser, reports, cu
     assert page.errors() == [] and page.requests(url) == []
 
 
+@pytest.mark.extra("report")
 def test_contacts_drawn_and_clamp_view_framed(browser, reports, bracket_plan):
     page, url = _load(browser, reports["bracket"])
     traces = json.loads(page.eval("JSON.stringify(document.getElementById('gs-grasp').data.map(t => [t.name, t.text || null]))"))
@@ -630,6 +644,7 @@ def test_contacts_drawn_and_clamp_view_framed(browser, reports, bracket_plan):
     assert page.errors() == [] and page.requests(url) == []
 
 
+@pytest.mark.extra("report")
 def test_sorting_and_filtering_the_table(browser, slab_report):
     p, path = slab_report
     page, url = _load(browser, path)
@@ -667,6 +682,7 @@ def test_sorting_and_filtering_the_table(browser, slab_report):
     assert page.errors() == [] and page.requests(url) == []
 
 
+@pytest.mark.extra("report")
 def test_png_of_a_part_refused_by_both_devices_keeps_its_views_full_size(tmp_path):
     # no clamp and no grip: two lines of reasons and an empty clamp panel must not squash
     # the grasp view (a regression: the empty panel's text once shrank the plot area)
@@ -687,6 +703,7 @@ def test_png_of_a_part_refused_by_both_devices_keeps_its_views_full_size(tmp_pat
 
 
 
+@pytest.mark.extra("report")
 def test_no_best_refused_when_the_device_has_practical_candidates(tmp_path, cube_plan):
     # practical grips, none selected (each interferes with the clamp: status no_grip, or
     # main's no_handover): the grip side must not show a failed candidate as the closest.

@@ -60,6 +60,7 @@ def _flat(tmp_path, text, name) -> Path:
 # -- physics with known answers ------------------------------------------------------------
 
 
+@pytest.mark.extra("sim")
 def test_box_holds_above_the_slip_force_and_slips_below(tmp_path, gripper):
     # a 60 × 50 × 40 mm steel box (0.94 kg), gripped across its 60 mm at the centroid
     part = _flat(tmp_path, box(60, 50, 40, name="box"), "box")
@@ -88,6 +89,7 @@ def _bar_grasp(p, offset):
     return compose(invert(p2w), g2w)
 
 
+@pytest.mark.extra("sim")
 def test_off_centre_heavy_bar_turns_at_low_force_and_holds_at_high(tmp_path, gripper):
     # a 150 × 20 × 30 mm steel bar (0.71 kg) lying on the table, gripped 50 mm off centre
     part = _flat(tmp_path, box(150, 20, 30, name="bar"), "bar")
@@ -115,6 +117,7 @@ def test_off_centre_heavy_bar_turns_at_low_force_and_holds_at_high(tmp_path, gri
     assert centred.held, centred
 
 
+@pytest.mark.extra("sim")
 def test_determinism(tmp_path, gripper):
     part = _flat(tmp_path, prism([(0, 0), (50, 0), (50, 8), (8, 8), (8, 40), (0, 40)], 30, name="L"), "L")
     p = plan(part, gripper=gripper, rest_on="auto", units="mm")
@@ -127,6 +130,7 @@ def test_determinism(tmp_path, gripper):
 # -- collision geometry and its cache ----------------------------------------------------------
 
 
+@pytest.mark.extra("sim")
 def test_convex_part_is_its_hull_and_l_bracket_is_cached(tmp_path, gripper):
     from gripselect.readers.flatfile import parse_flat
 
@@ -169,6 +173,7 @@ def planned(tmp_path):
     return part, out
 
 
+@pytest.mark.extra("sim")
 def test_cli_verify_json_through_entry_point(planned, tmp_path):
     part, plan_json = planned
     exe = Path(sys.executable).with_name("gripselect")
@@ -194,6 +199,7 @@ def test_cli_verify_json_through_entry_point(planned, tmp_path):
     assert r.exit_code == 0 and "lift-and-shake" in r.stdout and "held" in r.stdout
 
 
+@pytest.mark.extra("sim")
 def test_cli_verify_exit_1_when_a_grasp_fails(tmp_path):
     part = _flat(tmp_path, box(60, 50, 40, name="heavy"), "heavy")
     weak = tmp_path / "weak.toml"
@@ -207,6 +213,7 @@ def test_cli_verify_exit_1_when_a_grasp_fails(tmp_path):
     assert t["held"] is False and t["reason"] in ("dropped", "slipped") and t["force_N"] == 5.0
 
 
+@pytest.mark.extra("sim")
 def test_plan_verify_json_follows_the_schema(planned):
     from gripselect.report import validate
 
@@ -218,6 +225,7 @@ def test_plan_verify_json_follows_the_schema(planned):
     assert doc["verification"][0]["held"] is True
 
 
+@pytest.mark.extra("sim")
 def test_cli_verify_bad_input(planned, tmp_path):
     part, plan_json = planned
 
@@ -252,6 +260,7 @@ def test_cli_verify_bad_input(planned, tmp_path):
         read_plan_file(tmp_path / "missing.json")
 
 
+@pytest.mark.extra("sim")
 def test_cli_verify_refuses_openings_and_grippers_it_cannot_simulate(planned, tmp_path):
     part, plan_json = planned
     doc = json.loads(plan_json.read_text())

@@ -79,6 +79,7 @@ def test_best_refused_prefers_the_candidate_that_came_closest(tmp_path):
     assert best["code"] == chosen["grip"]["failures"][0]["code"]
 
 
+@pytest.mark.extra("report")
 def test_summary_command(catalog, tmp_path):
     root, parts, compact, full = catalog
     csv_path, html_path = tmp_path / "s.csv", tmp_path / "s.html"

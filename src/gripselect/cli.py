@@ -440,6 +440,12 @@ def demo(
     out = output / "cube-plan.json"
     _write(out, dumps(plan_to_dict(result)))
     _out.print(f"wrote {out}")
+    from .extras import available
+
+    if not available("report"):  # a core install: the trial and its JSON, and what would add the pictures
+        sys.stderr.write("note: the HTML report and the picture need gripselect[report] (plotly, matplotlib), "
+                         "which is not installed: pip install 'gripselect[report]'\n")
+        return
     from .report.html import write_html, write_png
 
     for path, writer in ((output / "cube-report.html", write_html), (output / "cube.png", write_png)):

@@ -43,7 +43,13 @@ def available(extra: str) -> bool:
     """True when every module of the extra ``extra`` can be imported (without importing it)."""
     from importlib.util import find_spec
 
-    return all(find_spec(m) is not None for m in EXTRAS[extra])
+    def found(module: str) -> bool:
+        try:
+            return find_spec(module) is not None
+        except (ImportError, ValueError):  # a finder that refuses it, or a broken install
+            return False
+
+    return all(found(m) for m in EXTRAS[extra])
 
 
 def check_outputs(*, html: bool = False, png: bool = False, verify: bool = False) -> None:
