@@ -304,36 +304,14 @@ class _Known:
 
 
 def _reasons(record: Mapping) -> tuple[str, ...]:
-    """Why a part was not planned, as stable codes: the failure codes that eliminated the
-    infeasible device's candidates, the error's type, or the signal of a crash."""
-    status = record.get("status")
-    if status == "no_handover":
-        docs = record.get("plan") or {}
-        plans = docs.get("plans", [docs]) if isinstance(docs, dict) else []
-        sel = (plans[0].get("selection") or {}) if plans else {}
-        why = " ".join(str(x.get("reason", "")) for x in sel.get("skipped") or [] if isinstance(x, dict))
-        codes = {code for code, text in (("handover_patches", "contact patches"), ("handover_bodies", "hits the vise"),
-                                         ("shares_face", "shares face"), ("handover_bodies", "collide with the vise"))
-                 if text in why}
-        return tuple(sorted(codes)) or ("no_handover",)
-    if status in ("no_clamp", "no_grip"):
-        docs = record.get("plan") or {}
-        plans = docs.get("plans", [docs]) if isinstance(docs, dict) else []
-        side = "clamp" if status == "no_clamp" else "grip"
-        codes: set[str] = set()
-        for doc in plans[:1] if plans else []:
-            cands = doc.get("candidates") or []
-            if not cands:
-                codes.add("no_candidates")
-            for c in cands:
-                ev = c.get(side) or {}
-                codes.update(f.get("code", "?") for f in ev.get("failures", []))
-        return tuple(sorted(codes))
-    if status in ("timeout", "memory"):
-        return (status,)
-    if status in FAILED:
-        return (str(record.get("error_type") or status),)
-    return ()
+    """Why a part was not planned, as one stable code: the deciding reason
+    (:func:`gripselect.summary.deciding_reason`: the first failure of the infeasible
+    device's best refused candidate, ``interference``, ``no_candidates``), the error's
+    type, or the signal of a crash.  () for a part planned ok."""
+    from .summary import deciding_reason
+
+    why = deciding_reason(record)
+    return (str(why["code"]),) if why else ()
 
 
 def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[tuple[str, str, str], _Known], int]:
@@ -503,8 +481,34 @@ def _set_memory_limit(memory_mb: float | None) -> str | None:
     return None
 
 
-def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
-    """Plan one part in this process: (status, the plan/1 dict (or plans/1), timings)."""
+def _write_reports(result, reports: Mapping[str, str] | None, out: dict) -> None:
+    """Write the part's HTML report and PNG picture (``reports``: {"html": path, "png":
+    path}) for the plan ``result``; put the paths written in ``out["reports"]`` and any
+    failure in ``out["report_error"]`` (the plan stands either way)."""
+    if not reports or result is None:
+        return
+    from .report.html import write_html, write_png
+
+    written = {}
+    try:
+        for kind, writer in (("html", write_html), ("png", write_png)):
+            if reports.get(kind):
+                writer(result, reports[kind])
+                written[kind] = reports[kind]
+    except MemoryError:
+        raise
+    except Exception as exc:  # a report that cannot be drawn must not lose the plan
+        out["report_error"] = f"{type(exc).__name__}: {exc}"
+    out["reports"] = written or None
+
+
+def _plan_part(path: str, options: Mapping, reports: Mapping[str, str] | None = None,
+               out: dict | None = None) -> tuple[str, dict, dict]:
+    """Plan one part in this process: (status, the plan/1 dict (or plans/1), timings).
+    With ``reports`` ({"html": path, "png": path}) also write the report and picture of
+    the plan (for ``--rest-on all``: the first stable pose with status ok, else the
+    first), noting the paths in ``out``."""
+    out = {} if out is None else out
     from .planner import plan, plan_all
     from .poses import GraspOptions
     from .readers import read_part
@@ -541,9 +545,13 @@ def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
                     timings[k] = timings.get(k, 0.0) + v
         statuses = [p.selection.status for p in plans]
         status = "ok" if "ok" in statuses else (statuses[0] if statuses else "no_grip")
+        if plans:
+            _write_reports(plans[statuses.index(status)] if status in statuses else plans[0], reports, out)
         return status, {"schema": "gripselect.plans/1", "plans": [plan_to_dict(p) for p in plans]}, timings
     result = plan(path, rest_on=s.rest_on, units=s.units, **kwargs)
-    return result.selection.status, plan_to_dict(result), dict(result.timings)
+    doc = plan_to_dict(result)
+    _write_reports(result, reports, out)
+    return result.selection.status, doc, dict(result.timings)
 
 
 def _run_task(task: Mapping) -> dict:
@@ -556,7 +564,7 @@ def _run_task(task: Mapping) -> dict:
     out: dict = {"op": "result", "id": task["id"], "status": "error", "error": None, "error_type": None,
                  "plan": None, "timings": None, "restart": False}
     try:
-        status, doc, timings = _plan_part(task["path"], task["options"])
+        status, doc, timings = _plan_part(task["path"], task["options"], task.get("reports"), out)
         out.update(status=status, plan=doc, timings=timings)
     except MemoryError:
         gc.collect()
@@ -920,10 +928,10 @@ def _dask_task(task: dict, limits: dict, cad: bool) -> dict:
 
 def _dask_pool(tasks: Sequence[dict], scheduler: str, limits: WorkerLimits, cad: bool) -> Iterator[tuple[dict, dict]]:
     """Run the tasks on a dask.distributed cluster; yield (task, reply) as each ends."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - a dependency
-        raise UsageError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    from .extras import require
+
+    distributed = require("distributed", "cluster", "batch --scheduler")
+    Client, as_completed = distributed.Client, distributed.as_completed
     try:
         client = Client(scheduler, timeout="30s")
     except Exception as exc:
@@ -990,7 +998,14 @@ def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
-def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limits: WorkerLimits) -> dict:
+def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limits: WorkerLimits,
+            full: bool = False) -> dict:
+    """The record of one part; its plan compact (gripselect.plan-summary/1) unless ``full``."""
+    plan = reply.get("plan")
+    if plan is not None and not full:
+        from .summary import compact_plan
+
+        plan = compact_plan(plan)
     rec = {
         "schema": RECORD_SCHEMA,
         "path": task["display"],
@@ -1002,7 +1017,7 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
         "seconds": round(float(reply["seconds"]), 6) if reply.get("seconds") is not None else None,
         "cpu_seconds": round(float(reply["cpu_seconds"]), 6) if reply.get("cpu_seconds") is not None else None,
         "timings_s": ({k: round(float(v), 6) for k, v in reply["timings"].items()} if reply.get("timings") else None),
-        "plan": reply.get("plan"),
+        "plan": plan,
         "worker": reply.get("worker"),
         "finished": _now(),
         "options": settings.to_dict(),
@@ -1011,6 +1026,10 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
     }
     if reply.get("traceback"):
         rec["traceback"] = reply["traceback"]
+    if task.get("reports") is not None:  # batch --reports
+        rec["reports"] = reply.get("reports")
+        if reply.get("report_error"):
+            rec["report_error"] = reply["report_error"]
     return rec
 
 
@@ -1025,6 +1044,8 @@ def run_batch(
     retry_failed: bool = False,
     progress: bool | Callable[[Mapping], None] = True,
     console=None,
+    full: bool = False,
+    reports: str | Path | None = None,
 ) -> BatchSummary:
     """Plan every part under ``inputs``, appending one record per part to ``output``.
 
@@ -1034,6 +1055,13 @@ def run_batch(
         same (absolute) path on the cluster's machines.
     limits : per-part time and memory limits.
     retry_failed : plan again the parts whose earlier record is a failure.
+    full : keep each part's whole plan (gripselect.plan/1, ≈ 30 KB) in its record; by
+        default a record keeps the compact summary (gripselect.plan-summary/1: the
+        selection with its poses, the deciding reason, counts per status and code).
+    reports : a folder: each planned part's HTML report and PNG picture are also
+        written there, as ``STEM.html`` and ``STEM.png`` (``STEM-<8 hex digits of the path's sha256>``
+        when two parts of the batch share a stem), and the record's ``reports`` names them
+        (``gripselect summary`` links them).  Needs the report extra (plotly, matplotlib).
     progress : True for a rich progress bar on stderr, False for none, or a callable
         that receives each record as it is written.
     Raises a GripselectError (UsageError, DeviceError, …) for bad settings or inputs
@@ -1053,6 +1081,17 @@ def run_batch(
         raise UsageError(f"--jobs must be at least 1, found {jobs}")
     if limits.timeout_s is not None and limits.timeout_s <= 0:
         raise UsageError(f"--timeout must be positive, found {limits.timeout_s:g}")
+    report_dir = None
+    if reports is not None:
+        from .extras import check_outputs
+
+        check_outputs(html=True, png=True)
+        report_dir = Path(reports).resolve()
+        try:
+            report_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--reports {reports}: cannot create the folder ({exc.strerror or exc})") from None
+        stems = Counter(p.stem for p in paths)
     out_path = Path(output)
     _check_output(out_path, paths)
     out = _Output(out_path)
@@ -1080,8 +1119,12 @@ def run_batch(
                 summary.statuses[known.status] += 1
                 summary.reasons.update(known.reasons)
                 continue
-            tasks.append({"id": i, "path": display, "display": display, "sha256": sha,
-                          "options": settings.to_dict()})
+            task = {"id": i, "path": display, "display": display, "sha256": sha, "options": settings.to_dict()}
+            if report_dir is not None:
+                tag = hashlib.sha256(display.encode("utf-8")).hexdigest()[:8]  # of the path: stable on reruns
+                stem = p.stem if stems[p.stem] == 1 else f"{p.stem}-{tag}"
+                task["reports"] = {"html": str(report_dir / f"{stem}.html"), "png": str(report_dir / f"{stem}.png")}
+            tasks.append(task)
         cad = any(Path(t["path"]).suffix.lower() in _CAD_SUFFIXES for t in tasks)
         if not tasks:
             source: Iterator[tuple[dict, dict]] = iter(())
@@ -1097,7 +1140,7 @@ def run_batch(
             if bar:
                 bar.start()
             for task, reply in source:
-                rec = _record(task, reply, settings, digest, limits)
+                rec = _record(task, reply, settings, digest, limits, full)
                 out.write(rec)
                 summary.planned += 1
                 summary.statuses[rec["status"]] += 1
@@ -1185,7 +1228,7 @@ def summary_tables(summary: BatchSummary) -> list:
         t.add_row("[dim]throughput[/dim]", f"{summary.throughput:.2f} parts/s", f"{summary.seconds:.1f} s")
     tables = [t]
     if summary.reasons:
-        r = Table(title="reasons: failure codes and errors (parts per code)")
+        r = Table(title="deciding reasons (one per part)", min_width=36)
         r.add_column("code")
         r.add_column("parts", justify="right")
         for code, n in summary.reasons.most_common():

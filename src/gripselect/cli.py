@@ -7,6 +7,7 @@ Exit codes: 0 a selection was made; 1 nothing is feasible (the reasons are print
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import List, Optional
@@ -15,12 +16,15 @@ import click
 import typer
 from rich.console import Console
 
-from .errors import GripselectError
+from .errors import GripselectError, UsageError
 
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # plain click help: it wraps words and never cuts an option name or a path at 80
+    # columns (rich's help panels shorten them with "…")
+    rich_markup_mode=None,
     help="Choose where a parallel-jaw gripper grasps a part and how a vise clamps it, from its CAD model.",
 )
 
@@ -33,7 +37,7 @@ MAX_FILE_MB_HELP = "Refuse part files larger than this many MiB (default 512, or
 
 # options shared by plan and batch (one definition: the same flag, default and help)
 GRIPPER_OPT = typer.Option(None, "--gripper", "-g", help="Gripper: a built-in name (see `gripselect devices`) or a device file.")
-VISE_OPT = typer.Option(None, "--vise", "-v", help="Vise: a built-in name or a device file.")
+VISE_OPT = typer.Option(None, "--vise", "-V", help="Vise: a built-in name or a device file.")
 SETUP_OPT = typer.Option(None, "--setup", help="Setup (cell) file naming the gripper, vise, pose and exposed entities.")
 APPROACH_STEP_OPT = typer.Option(15.0, "--approach-step", min=1.0, max=180.0, help="Degrees between approach directions about the closing axis.")
 TABLE_CLEARANCE_OPT = typer.Option(2.0, "--table-clearance", min=0.0, help="Least height (mm) of any gripper part above the table.")
@@ -42,6 +46,40 @@ HANDOVER_CLEARANCE_OPT = typer.Option(None, "--handover-clearance", min=0.0, hel
 MIN_CONTACT_OPT = typer.Option(None, "--min-contact-mm", min=0.0, help="Least contact width (mm) across a patch's narrow side (default: the gripper's pad.min_contact_width, 2 mm).")
 MAX_FACES_OPT = typer.Option(None, "--max-faces", min=0, help=MAX_FACES_HELP)
 MAX_FILE_MB_OPT = typer.Option(None, "--max-file-mb", min=0.0, help=MAX_FILE_MB_HELP)
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        sys.stdout.write(f"gripselect {__version__}\n")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_show_version, is_eager=True,
+                                       help="Print gripselect's version and exit.")) -> None:
+    pass
+
+
+def _check_choices(material: Optional[str] = None, scoring: Optional[str] = None, posing: Optional[str] = None,
+                   rest_on: Optional[str] = None) -> None:
+    """Unknown option values fail before any work, with the nearest name ("did you mean")."""
+    from .devices import MATERIALS
+    from .score import SCORERS
+    from .suggest import check_choice, did_you_mean
+
+    check_choice("material", material, sorted(MATERIALS))
+    check_choice("scoring", scoring, list(SCORERS))
+    check_choice("posing", posing, ["auto", "all", "best"])
+    # --rest-on: a face or entity name has a digit (f4, S2), a direction is an axis or x,y,z;
+    # a word near auto / all is a typo of one of them
+    if rest_on is not None and rest_on not in ("auto", "all") and not any(ch.isdigit() for ch in rest_on) \
+            and not re.fullmatch(r"\s*[+-]?\s*[xyzXYZ]\s*", rest_on):
+        near = did_you_mean(rest_on, ["auto", "all"])
+        if near:
+            raise UsageError(f"unknown --rest-on {rest_on!r}{near}; give a face (f4), a direction pointing down "
+                             "(-z, 0,0,-1), auto or all")
 
 
 def _limits(max_faces: Optional[int], max_file_mb: Optional[float]):
@@ -167,8 +205,10 @@ def plan(
     min_contact_mm: Optional[float] = MIN_CONTACT_OPT,
     max_faces: Optional[int] = MAX_FACES_OPT,
     max_file_mb: Optional[float] = MAX_FILE_MB_OPT,
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="List every candidate (not only the best 20) and the seconds per stage."),
 ) -> None:
     """Plan the grip and the clamp for a part: the thesis' five stages, with every candidate's failures."""
+    _check_choices(material=material, scoring=scoring, posing=posing, rest_on=rest_on)
     from .planner import plan as run_plan
     from .poses import GraspOptions
     from .report.jsonout import dumps, plan_to_dict
@@ -187,8 +227,10 @@ def plan(
                   "give the pose (--rest-on auto, a face or a direction)")
         _plan_every_pose(part, kwargs, as_json, output)
         return
+    from .extras import check_outputs
     from .progress import status_line
 
+    check_outputs(html=html is not None, png=png is not None, verify=verify)
     with status_line() as progress:
         result = run_plan(part, rest_on=rest_on, progress=progress, **kwargs)
     doc = plan_to_dict(result)
@@ -223,7 +265,7 @@ def plan(
     else:
         from .report.table import print_plan
 
-        print_plan(result, _out)
+        print_plan(result, _out, verbose=verbose)
         if verification is not None:
             from .report.table import verification_table
 
@@ -306,8 +348,11 @@ def batch(
     handover: Optional[str] = HANDOVER_OPT,
     handover_clearance: Optional[float] = HANDOVER_CLEARANCE_OPT,
     min_contact_mm: Optional[float] = MIN_CONTACT_OPT,
+    full: bool = typer.Option(False, "--full", help="Keep each part's whole plan (gripselect.plan/1) in its record, not the compact summary."),
+    reports: Optional[Path] = typer.Option(None, "--reports", help="Also write each planned part's HTML report and PNG into this folder, as STEM.html and STEM.png, for `gripselect summary --html` (needs gripselect[report])."),
 ) -> None:
     """Plan a whole catalog: one JSONL record per part (its plan or its error), resumable, in parallel."""
+    _check_choices(material=material, scoring=scoring, posing=posing, rest_on=rest_on)
     from rich.console import Console
 
     from .batch import Settings, WorkerLimits, run_batch, summary_tables
@@ -321,11 +366,51 @@ def batch(
     if scheduler is not None and jobs is not None:
         sys.stderr.write("note: --jobs is ignored with --scheduler (the cluster's workers run the parts)\n")
     summary = run_batch(inputs, output, settings, jobs=jobs, scheduler=scheduler, limits=limits,
-                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True))
+                        retry_failed=retry_failed, progress=show_progress, console=Console(stderr=True), full=full,
+                        reports=reports)
     for table in summary_tables(summary):
         _out.print(table)
     if summary.malformed_lines:
         sys.stderr.write(f"note: {summary.malformed_lines} line(s) of {output} are not batch records and were ignored\n")
+
+
+@app.command()
+@_guard
+def summary(
+    results: Path = typer.Argument(..., metavar="RESULTS.jsonl", help="A batch output (gripselect batch -o)."),
+    csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write one CSV line per part: status, deciding reason, seconds, grip."),
+    html_out: Optional[Path] = typer.Option(None, "--html", help="Write an HTML page with plots and a thumbnail per part (needs gripselect[report])."),
+    reports: Optional[Path] = typer.Option(None, "--reports", help="Folder of per-part reports: STEM.html and STEM.png (default: beside each part)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON (schema gripselect.summary/1) instead of tables."),
+) -> None:
+    """Summarise a batch output: each part's status and deciding reason, counts, CSV and HTML."""
+    from .summary import counts_tables, part_rows, read_records, rows_csv, summary_html, summary_table
+
+    if html_out is not None:
+        from .extras import require
+
+        require("plotly", "report", "summary --html")
+    records, bad = read_records(results)
+    rows = part_rows(records)
+    if csv_out is not None:
+        _write(csv_out, rows_csv(rows))
+    if html_out is not None:
+        _write(html_out, summary_html(rows, title=f"gripselect: {results.name}", reports=reports,
+                                      base=html_out.resolve().parent))
+    if as_json:
+        import dataclasses
+
+        sys.stdout.write(json.dumps({"schema": "gripselect.summary/1", "results": str(results),
+                                     "parts": [dataclasses.asdict(r) for r in rows]}, indent=2) + "\n")
+    else:
+        _out.print(summary_table(rows))
+        for t in counts_tables(rows):
+            _out.print(t)
+        for path in (csv_out, html_out):
+            if path is not None:
+                _out.print(f"wrote {path}", markup=False, highlight=False)
+    if bad:
+        sys.stderr.write(f"note: {bad} line(s) of {results} are not batch records and were ignored\n")
 
 
 @app.command()
@@ -373,8 +458,6 @@ def verify(
 @_guard
 def devices(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
     """List the built-in grippers and vises."""
-    from rich.table import Table
-
     from .devices import builtin_devices, load_device
 
     rows = []
@@ -384,18 +467,9 @@ def devices(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -
     if as_json:
         sys.stdout.write(json.dumps([d.summary() for d in rows], indent=2) + "\n")
         return
-    t = Table(title="built-in devices")
-    for col in ("name", "kind", "opening mm", "contact mm", "force N", "description"):
-        t.add_column(col)
-    for d in rows:
-        if d.kind == "gripper":
-            contact = f"pad {d.pad_width:g} × {d.pad_height:g}"
-            force = f"{d.grip_force:g}"
-        else:
-            contact = f"jaw {d.jaw_width:g} × {d.jaw_height:g}"
-            force = f"{d.clamp_force:g}"
-        t.add_row(d.name, d.kind, f"{d.min_opening:g}–{d.max_opening:g}", contact, force, d.description)
-    _out.print(t)
+    from .report.table import devices_table
+
+    _out.print(devices_table(rows, _out.width))
 
 
 @app.command()
@@ -427,6 +501,12 @@ def demo(
     out = output / "cube-plan.json"
     _write(out, dumps(plan_to_dict(result)))
     _out.print(f"wrote {out}")
+    from .extras import available
+
+    if not available("report"):  # a core install: the trial and its JSON, and what would add the pictures
+        sys.stderr.write("note: the HTML report and the picture need gripselect[report] (plotly, matplotlib), "
+                         "which is not installed: pip install 'gripselect[report]'\n")
+        return
     from .report.html import write_html, write_png
 
     for path, writer in ((output / "cube-report.html", write_html), (output / "cube.png", write_png)):

@@ -232,8 +232,23 @@ _VISE_FIELDS = {
 }
 
 
-@dataclass(frozen=True)
-class Gripper:
+class _ShortRepr:
+    """Short reprs for devices and setups, as trimesh's: what it is, not every field
+    (``summary()`` and the fields hold the rest)."""
+
+    def __repr__(self) -> str:
+        if isinstance(self, Setup):
+            devs = [f"{d.kind} {d.name!r}" for d in (self.gripper, self.vise) if d is not None]
+            bits = devs + [f"rest_on {self.rest_on!r}"] + ([f"expose {', '.join(self.expose)}"] if self.expose else [])
+            return f"<gripselect.Setup: {', '.join(bits)}>"
+        force = (f"grip force {self.grip_force:.4g} N" if isinstance(self, Gripper)
+                 else f"clamp force {self.clamp_force:.4g} N")
+        return (f"<gripselect.{type(self).__name__} {self.name!r}: opens {self.min_opening:.4g}–{self.max_opening:.4g} mm, "
+                f"{force}>")
+
+
+@dataclass(frozen=True, repr=False)
+class Gripper(_ShortRepr):
     """A parallel-jaw gripper.  Lengths mm, forces N, masses kg.
 
     Geometry in the gripper frame (origin between the pad centres, z = approach, y =
@@ -305,8 +320,8 @@ class Gripper:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _NOT_SUMMARY} | {"kind": "gripper"}
 
 
-@dataclass(frozen=True)
-class Vise:
+@dataclass(frozen=True, repr=False)
+class Vise(_ShortRepr):
     """A machine vise.  Lengths mm, forces N.
 
     Vise frame: origin at the top of the floor (or parallels) midway between the jaws,
@@ -668,7 +683,19 @@ def builtin_devices() -> dict[str, Path]:
 
 
 def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise:
-    """Load a device by built-in name or file path (relative to ``base`` if given)."""
+    """Load a device by built-in name or file path (relative to ``base`` if given).
+
+    Returns
+    -------
+    Gripper or Vise, as the file's ``kind`` says; validated, in mm.
+
+    Raises
+    ------
+    DeviceError
+        for an unknown name (with the nearest built-in: "did you mean …"), a file that
+        is missing or not TOML, or a field that is missing, unknown or out of range
+        (the message names the file and the field).
+    """
     spec_s = str(spec)
     builtins = builtin_devices()
     if not spec_s.strip():
@@ -680,8 +707,10 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
         if base is not None and not path.is_absolute():
             path = base / path
         if not path.exists():
+            from .suggest import did_you_mean
+
             raise DeviceError(
-                f"no device {spec_s!r}: not a built-in ({', '.join(builtins)}) and no such file"
+                f"no device {spec_s!r}{did_you_mean(spec_s, builtins)}: not a built-in ({', '.join(builtins)}) and no such file"
             )
     data = _read_toml(path)
     kind = data.get("kind")
@@ -694,6 +723,17 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
 
 
 def load_gripper(spec: str | Path, *, base: Path | None = None) -> Gripper:
+    """Load a gripper by built-in name (``gripselect devices``) or device file.
+
+    Returns
+    -------
+    Gripper
+
+    Raises
+    ------
+    DeviceError
+        as :func:`load_device`, or when the device is a vise.
+    """
     dev = load_device(spec, base=base)
     if not isinstance(dev, Gripper):
         raise DeviceError(f"device {spec} is a {dev.kind}, not a gripper")
@@ -701,6 +741,17 @@ def load_gripper(spec: str | Path, *, base: Path | None = None) -> Gripper:
 
 
 def load_vise(spec: str | Path, *, base: Path | None = None) -> Vise:
+    """Load a vise by built-in name (``gripselect devices``) or device file.
+
+    Returns
+    -------
+    Vise
+
+    Raises
+    ------
+    DeviceError
+        as :func:`load_device`, or when the device is a gripper.
+    """
     dev = load_device(spec, base=base)
     if not isinstance(dev, Vise):
         raise DeviceError(f"device {spec} is a {dev.kind}, not a vise")
@@ -730,8 +781,8 @@ MATERIALS = {
 # -- setups ----------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Setup:
+@dataclass(frozen=True, repr=False)
+class Setup(_ShortRepr):
     """The cell around one planning job: devices, the part's pose, the task.
 
     rest_on : how the part lies on the table: a face or entity name (that face down),
@@ -773,7 +824,18 @@ def _setup_device(f: _Fields, key: str, loader, p: Path):
 
 
 def load_setup(path: str | Path) -> Setup:
-    """Load a setup (cell) file: gripper, vise, the part's pose and the exposed entities."""
+    """Load a setup (cell) file: gripper, vise, the part's pose and the exposed entities.
+
+    Returns
+    -------
+    Setup
+        its devices loaded (relative device paths are taken from the setup's folder).
+
+    Raises
+    ------
+    DeviceError
+        for a missing file, a bad field, or a device that cannot be loaded.
+    """
     p = Path(path)
     if not p.exists():
         raise DeviceError(f"{path}: no such setup file")

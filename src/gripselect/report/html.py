@@ -37,8 +37,10 @@ from .jsonout import _jsonable  # the plan JSON's conversion (6 decimals, no NaN
 __all__ = ["PALETTE", "ROLES", "ROLE_LABELS", "view_model", "html_report", "write_html", "write_png", "face_roles"]
 
 VIEW_SCHEMA = "gripselect.report-view/1"
-#: the picture's clamp view shows the vise this far (mm, at least the part's size) around the part
-CLAMP_VIEW_MARGIN_MM = 30.0
+#: the clamp views show the vise this far around the part: half the part's size, at
+#: least this many mm (a small part stays the subject, not the jaws)
+CLAMP_VIEW_MARGIN_MM = 10.0
+CLAMP_VIEW_MARGIN_REL = 0.5
 #: the picture's vise jaws are this opaque when they stand higher than the part (it shows
 #: through the near one)
 JAW_ALPHA = 0.3
@@ -58,10 +60,16 @@ PALETTE: dict[str, str] = {
     "jaw": "#8A8F98",  # vise jaws
     "vise": "#B4AFA6",  # vise bed and parallels
     "table": "#EEEAE0",  # the table top (world z = 0)
+    "patch": "#F0E442",  # yellow: the contact patches of the grasp shown, drawn on its faces
+    "refused": "#CC79A7",  # reddish purple: the faces of the best refused candidate (nothing selected)
+    "collision": "#E0002A",  # red: device bodies that collide at the hand-over
 }
 
 #: The face roles, in the grasp view's priority order.
 ROLES: tuple[str, ...] = ("grip", "clamp", "exposed", "other")
+
+#: colour names, for the picture's captions
+PALETTE_NAMES = {"refused": "purple"}
 
 ROLE_LABELS: dict[str, str] = {
     "grip": "grip faces",
@@ -286,6 +294,38 @@ def _triangle_geometry(part, part2scene):
     return normals, area2 / 2
 
 
+def _patches(cand, pose, part, gripper) -> tuple[list, list]:
+    """The contact patches of a grasp pose on the part (part frame, mm): for each of the
+    candidate's two faces ``{"face", "area_mm2", "tris": (k·3, 3) points}``; and where
+    to print each face's name and contact area: on the face plane, beside its pad
+    (clear of it, along the pad's width)."""
+    import shapely
+    from shapely.geometry import MultiPolygon, Polygon
+
+    c2p = np.asarray(cand.contact2part, dtype=float)
+    g2p = np.asarray(pose.gripper2part, dtype=float)
+    out, labels = [], []
+    size = float(max(np.ptp(np.asarray(part.vertices), axis=0).max(), 1e-9))
+    for side, patch in enumerate(pose.patches):
+        sign = 1.0 if side == 0 else -1.0  # face 0 lies at +width/2 of the contact frame
+        tris = []
+        area = 0.0
+        if patch is not None and not patch.is_empty:
+            area = float(patch.area)
+            polys = list(patch.geoms) if isinstance(patch, MultiPolygon) else [patch] if isinstance(patch, Polygon) else []
+            for poly in polys:
+                for t in shapely.constrained_delaunay_triangles(poly).geoms:
+                    xz = np.asarray(t.exterior.coords)[:3]
+                    # a hair outside the face, so that the patch is drawn over it
+                    pts = np.column_stack([xz[:, 0], np.full(3, sign * (cand.width / 2 + size * 0.002)), xz[:, 1]])
+                    tris.extend(_transform(c2p, pts).tolist())
+        out.append({"face": cand.faces[side], "area_mm2": _f(area, 3), "tris": _pts(tris) if tris else []})
+        reach = (gripper.pad_width / 2 + max(0.08 * size, 3.0)) if gripper is not None else 0.1 * size
+        p = np.array([reach, sign * (cand.width / 2 + size * 0.01), 0.0])
+        labels.append([_f(x) for x in _transform(g2p, p)[0]])
+    return out, labels
+
+
 def view_model(plan, verification: Sequence | None = None) -> dict:
     """The scene and the tables as plain JSON-able data (mm, 4×4 frames as nested lists).
 
@@ -316,22 +356,31 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
         margin = max(0.4 * size, 30.0)
         table = {"x": [_f(lo[0] - margin), _f(hi[0] + margin)], "y": [_f(lo[1] - margin), _f(hi[1] + margin)]}
 
+    from .jsonout import evaluation_status
+    from .table import best_first
+
+    rank = {c.id: k for k, c in enumerate(best_first(plan))}
     cands = []
     for c in plan.candidates:
-        entry: dict[str, Any] = {"id": c.id, "faces": list(c.faces), "kind": c.kind, "width": _f(c.width)}
+        entry: dict[str, Any] = {"id": c.id, "faces": list(c.faces), "kind": c.kind, "width": _f(c.width),
+                                 "rank": rank[c.id]}
         if plan.grips is not None:
             e = plan.grips[c.id - 1]
             poses = []
             for p in e.poses:
                 g2p = np.asarray(p.gripper2part, dtype=float)
+                patches, patch_labels = _patches(c, p, part, gripper)
                 poses.append({
                     "gripper2part": _mat(g2p),
                     "gripper2scene": _mat(part2scene @ g2p),
                     "approach_deg": _f(p.approach_deg, 3),
                     "opening_mm": _f(p.opening, 3),
                     "quality": _f(p.quality, 6),
+                    "patches": patches,
+                    "labels": patch_labels,
                 })
-            entry["grip"] = {"practical": e.practical, "codes": list(e.codes), "score": _score(plan.grip_scores, c.id),
+            entry["grip"] = {"practical": e.practical, "status": evaluation_status(e), "codes": list(e.codes),
+                             "score": _score(plan.grip_scores, c.id),
                              "breakdown": _breakdown(plan.grip_scores, c.id), "poses": poses}
             if poses:
                 entry["gripper_boxes"] = _boxes(gripper_boxes(gripper, c.width))
@@ -341,7 +390,8 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
             e = plan.clamps[c.id - 1]
             poses = [{"part2vise": _mat(p.part2vise), "support": list(p.support), "depth_mm": _f(p.depth, 3),
                       "quality": _f(p.quality, 6)} for p in e.poses]
-            entry["clamp"] = {"practical": e.practical, "codes": list(e.codes), "score": _score(plan.clamp_scores, c.id),
+            entry["clamp"] = {"practical": e.practical, "status": evaluation_status(e), "codes": list(e.codes),
+                              "score": _score(plan.clamp_scores, c.id),
                               "breakdown": _breakdown(plan.clamp_scores, c.id), "poses": poses}
             if poses:
                 entry["vise_boxes"] = _boxes(vise_boxes(vise, c.width))
@@ -350,9 +400,20 @@ def view_model(plan, verification: Sequence | None = None) -> dict:
         cands.append(entry)
 
     sel = plan.selection
+    from ..summary import best_refused_of_plan
+
+    def refused(side: str, chosen) -> dict | None:
+        # a device with nothing practical: the candidate that came closest, and why not (a
+        # device whose practical candidates were left out by the other's choice has none)
+        evals = plan.grips if side == "grip" else plan.clamps
+        if chosen is not None or evals is None or any(e.practical for e in evals):
+            return None
+        return best_refused_of_plan(plan, side)
+
     selection = {
         "status": sel.status, "grip": sel.grip, "clamp": sel.clamp,
         "grip_pose": sel.grip_pose, "clamp_pose": sel.clamp_pose, "reasons": list(sel.reasons),
+        "refused": {"grip": refused("grip", sel.grip), "clamp": refused("clamp", sel.clamp)},
     }
     # initial cameras: show each role present as much as possible
     normals, areas = _triangle_geometry(part, part2scene)
@@ -427,11 +488,16 @@ def _stage_html(plan) -> str:
 
 
 def _codes_html(e) -> str:
-    """The evaluation's failure codes (each with its messages as a tooltip), or ok."""
+    """The evaluation's failure codes (each with its messages as a tooltip), ok, or not
+    evaluated (best-first posing stopped before it: not a failure)."""
+    from .jsonout import STATUS_TEXT
+
     if e is None:
         return '<span class="dim">–</span>'
     if e.practical:
         return '<span class="ok">ok</span>'
+    if e.pending:
+        return f'<span class="unposed" title="passed the coarse filters; never posed">{STATUS_TEXT["not_evaluated"]}</span>'
     out = []
     for code in e.codes:
         why = "; ".join(f.message for f in e.failures if f.code == code)
@@ -440,11 +506,20 @@ def _codes_html(e) -> str:
 
 
 def _candidates_html(plan) -> str:
+    """The candidate table, best first, with a filter by status and code; every column
+    sorts (report.js).  Rows carry their sort keys and statuses as data attributes."""
+    from .jsonout import evaluation_status
+    from .table import best_first
+
     sel = plan.selection
-    head = ("<tr><th>#</th><th>faces</th><th>kind</th><th>width mm</th>"
-            "<th>grip score</th><th>grip</th><th>clamp score</th><th>clamp</th></tr>")
+    cols = [("rank", "#", "num"), ("id", "id", "num"), ("faces", "faces", "text"), ("kind", "kind", "text"),
+            ("width", "width mm", "num"), ("grip-score", "grip score", "num"), ("grip", "grip", "text"),
+            ("clamp-score", "clamp score", "num"), ("clamp", "clamp", "text")]
+    head = "<tr>" + "".join(f'<th data-sort="{k}" data-type="{t}" tabindex="0" title="sort by {_esc(label)}">{_esc(label)}</th>'
+                            for k, label, t in cols) + "</tr>"
     rows = []
-    for c in plan.candidates:
+    codes: dict[str, None] = {}
+    for rank, c in enumerate(best_first(plan), 1):
         g = plan.grips[c.id - 1] if plan.grips is not None else None
         k = plan.clamps[c.id - 1] if plan.clamps is not None else None
         tags = []
@@ -457,15 +532,43 @@ def _candidates_html(plan) -> str:
             cls.append("sel-clamp")
         gs = plan.grip_scores.get(c.id) if g is not None else None
         ks = plan.clamp_scores.get(c.id) if k is not None else None
+        row_codes = [*(g.codes if g is not None else ()), *(k.codes if k is not None else ())]
+        codes.update(dict.fromkeys(row_codes))
+        gst = evaluation_status(g) if g is not None else ""
+        kst = evaluation_status(k) if k is not None else ""
+
+        def score(s, e):
+            if s is None or e is None:
+                return "", "–"
+            if e.pending:
+                return "", "–"
+            return f"{s.value:.6g}", _fmt(s.value)
+
+        gkey, gtext = score(gs, g)
+        kkey, ktext = score(ks, k)
+        pick_g = (f'<button type="button" class="pick" data-role="grip" data-cid="{c.id}" title="show #{c.id} as the grip, '
+                  f'with the selected clamp">grip ▸</button>') if g is not None else ""
+        pick_k = (f'<button type="button" class="pick" data-role="clamp" data-cid="{c.id}" title="show #{c.id} as the clamp, '
+                  f'with the selected grip">clamp ▸</button>') if k is not None else ""
         rows.append(
-            f'<tr class="cand {" ".join(cls)}" data-cid="{c.id}" tabindex="0">'
-            f'<td class="num">{c.id}</td><td>{_esc(c.faces[0])} &amp; {_esc(c.faces[1])} {"".join(tags)}</td>'
+            f'<tr class="cand {" ".join(cls)}" data-cid="{c.id}" data-rank="{rank}" data-id="{c.id}" '
+            f'data-faces="{_esc(c.faces[0])} {_esc(c.faces[1])}" data-kind="{_esc(c.kind)}" data-width="{c.width:.6g}" '
+            f'data-grip-score="{gkey}" data-clamp-score="{kkey}" data-grip="{gst}" data-clamp="{kst}" '
+            f'data-codes="{_esc(" ".join(row_codes))}" tabindex="0">'
+            f'<td class="num">{rank}</td><td class="num">{c.id}</td>'
+            f'<td>{_esc(c.faces[0])} &amp; {_esc(c.faces[1])} {"".join(tags)}</td>'
             f"<td>{_esc(c.kind)}</td><td class=\"num\">{c.width:.3f}</td>"
-            f'<td class="num">{_fmt(gs.value if gs is not None else None)}</td><td>{_codes_html(g)}</td>'
-            f'<td class="num">{_fmt(ks.value if ks is not None else None)}</td><td>{_codes_html(k)}</td></tr>')
+            f'<td class="num">{gtext}</td><td>{_codes_html(g)} {pick_g}</td>'
+            f'<td class="num">{ktext}</td><td>{_codes_html(k)} {pick_k}</td></tr>')
     if not rows:
-        rows.append('<tr><td colspan="8" class="dim">no candidate: the part has no pair of opposed contact faces</td></tr>')
-    return f'<table class="cands"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
+        rows.append('<tr><td colspan="9" class="dim">no candidate: the part has no pair of opposed contact faces</td></tr>')
+    status_opts = "".join(f'<option value="{v}">{t}</option>' for v, t in (
+        ("", "any status"), ("practical", "practical"), ("failed", "failed"), ("not_evaluated", "not evaluated (best-first stopped)")))
+    code_opts = '<option value="">any code</option>' + "".join(f'<option value="{_esc(x)}">{_esc(x)}</option>' for x in codes)
+    filt = (f'<div class="filter">filter: <select id="gs-filter-status" aria-label="status">{status_opts}</select> '
+            f'<select id="gs-filter-code" aria-label="failure code">{code_opts}</select> '
+            f'<span id="gs-filter-count" class="dim"></span></div>')
+    return filt + f'<table class="cands" id="gs-cands"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
 _VERIFY_KEYS = ("candidate", "held", "slip_mm", "rotation_deg", "reason")
@@ -497,7 +600,9 @@ def _verification_html(verification) -> str:
 def _legend_html() -> str:
     items = [(PALETTE[r], ROLE_LABELS[r]) for r in ROLES]
     items += [(PALETTE["pad"], "gripper pads"), (PALETTE["gripper"], "fingers, palm"), (PALETTE["jaw"], "vise jaws"),
-              (PALETTE["vise"], "vise bed, parallels"), (PALETTE["table"], "table")]
+              (PALETTE["vise"], "vise bed, parallels"), (PALETTE["table"], "table"),
+              (PALETTE["patch"], "contact patches"), (PALETTE["collision"], "colliding at the hand-over"),
+              (PALETTE["refused"], "best refused candidate (nothing selected)")]
     return "".join(f'<span class="swatch"><i style="background:{c}"></i>{_esc(t)}</span>' for c, t in items)
 
 
@@ -537,8 +642,13 @@ def _file_colors_html(plan) -> str:
 
 
 def html_report(plan, verification: Sequence | None = None) -> str:
-    """The whole report as one HTML document (str), with everything inlined."""
-    from plotly.offline import get_plotlyjs
+    """The whole report as one HTML document (str), with everything inlined.
+
+    Raises MissingExtraError without plotly (``install gripselect[report] for the HTML report``).
+    """
+    from ..extras import require
+
+    get_plotlyjs = require("plotly.offline", "report", "the HTML report").get_plotlyjs
 
     from .. import __version__
     from .jsonout import plan_to_dict
@@ -595,7 +705,7 @@ def html_report(plan, verification: Sequence | None = None) -> str:
 <div id="gs-details" class="details"></div>
 </section>
 <section id="candidates">
-<h2>Candidates <small>(click one to see its poses, score and failures)</small></h2>
+<h2>Candidates <small>(best first; click a row or “grip ▸” to see it as the grip with the selected clamp, “clamp ▸” as the clamp with the selected grip; click a heading to sort)</small></h2>
 <div class="scroll">{_candidates_html(plan)}</div>
 </section>
 <section id="stages">
@@ -726,9 +836,14 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
     tface = np.asarray(P["triangle_face"], dtype=np.int64)
     grip = cands.get(sel["grip"])
     clamp = cands.get(sel["clamp"])
+    refused = sel.get("refused") or {}
+    # nothing selected: the faces of the best refused candidate (the PNG says why)
+    shown_refused = [r for r in (refused.get("grip"), refused.get("clamp")) if r]
     sets = {"grip": set(grip["faces"]) if grip else set(), "clamp": set(clamp["faces"]) if clamp else set(),
-            "exposed": set(view["exposed"])}
-    roles = [next((r for r in view["priority"][which] if name in sets[r]), "other") for name in P["faces"]]
+            "exposed": set(view["exposed"]), "refused": {f for r in shown_refused for f in r["faces"]}}
+    # the refused grip takes the grasp view's first place (nothing else grips there)
+    order = ("refused", *view["priority"][which]) if which == "grasp" else (*view["priority"][which], "refused")
+    roles = [next((r for r in order if name in sets[r]), "other") for name in P["faces"]]
 
     gripper2scene = None
     vise_boxes = None
@@ -753,7 +868,7 @@ def _scene(view: dict, which: str, d: np.ndarray) -> dict | None:
     # in a 200 mm vise would be a speck (the grasp view shows the whole gripper)
     window = None
     if which == "clamp" and len(v):
-        margin = max(size, CLAMP_VIEW_MARGIN_MM)
+        margin = max(CLAMP_VIEW_MARGIN_REL * size, CLAMP_VIEW_MARGIN_MM)
         window = (v.min(axis=0) - margin, v.max(axis=0) + margin)
     polys: list[tuple] = []
     tri = v[tris_idx] if len(tris_idx) else np.zeros((0, 3, 3))
@@ -900,6 +1015,10 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
+    from matplotlib.ticker import MaxNLocator
+
+    for k, axis in enumerate((ax.xaxis, ax.yaxis, ax.zaxis)):  # round ticks, fewer on a short axis: never crammed
+        axis.set_major_locator(MaxNLocator(nbins=max(1, int(round(4 * span[k] / span.max()))), steps=[1, 2, 2.5, 5, 10]))
     ax.tick_params(labelsize=7)
 
 
@@ -912,6 +1031,9 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
     """
     import io
 
+    from ..extras import require
+
+    require("matplotlib", "report", "the PNG picture")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
@@ -928,6 +1050,15 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
         bits.append("grip #{} {}".format(sel["grip"], " & ".join(plan.candidate(sel["grip"]).faces)))
     head = f"gripselect: {plan.part.name} ({sel['status']})"
     fig.suptitle(head + ("  ·  " + ",  ".join(bits) if bits else ""), fontsize=13)
+    # a refused part: the candidate that came closest, and why it was refused
+    why = []
+    for side, r in (("grip", sel["refused"]["grip"]), ("clamp", sel["refused"]["clamp"])):
+        if r and (plan.grips if side == "grip" else plan.clamps) is not None:
+            msg = r["message"] if len(r["message"]) <= 110 else r["message"][:107] + "..."
+            why.append(f"no {side}: best refused #{r['candidate']} {' & '.join(r['faces'])} ({PALETTE_NAMES['refused']}): "
+                       f"{r['code']}: {msg}")
+    if why:
+        fig.text(0.5, 0.935, "\n".join(why), ha="center", va="top", fontsize=10, color="#7a1f5c")
     for k, which in enumerate(panels):
         ax = fig.add_subplot(1, len(panels), k + 1, projection="3d")
         ax.computed_zorder = False
@@ -941,8 +1072,8 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
         ax.set_title(title, fontsize=11)
         scene = _scene(view, which, d)
         if scene is None:
-            why = "no clamp was selected" if sel["clamp"] is None else "no concrete clamp pose was computed"
-            ax.text2D(0.5, 0.5, f"nothing in the vise: {why} ({sel['status']})", transform=ax.transAxes, ha="center")
+            empty = "no clamp was selected" if sel["clamp"] is None else "no concrete clamp pose was computed"
+            ax.text2D(0.5, 0.5, f"nothing in the vise: {empty} ({sel['status']})", transform=ax.transAxes, ha="center")
             ax.set_axis_off()
             continue
         _draw_view(ax, scene, cam, d)
@@ -951,8 +1082,10 @@ def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100
                 Patch(facecolor=PALETTE["gripper"], alpha=0.45, label="fingers, palm"),
                 Patch(facecolor=PALETTE["jaw"], label="vise jaws"), Patch(facecolor=PALETTE["vise"], label="vise bed, parallels"),
                 Patch(facecolor=PALETTE["table"], edgecolor="#999999", label="table")]
+    if any(sel["refused"].values()):
+        handles.append(Patch(facecolor=PALETTE["refused"], label="best refused"))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
-    fig.subplots_adjust(left=0.01, right=0.99, top=0.9, bottom=0.08, wspace=0.02)
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.9 - 0.035 * len(why), bottom=0.08, wspace=0.02)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
     return _write_bytes(Path(path), buf.getvalue())
