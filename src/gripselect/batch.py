@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import errno
 import hashlib
 import json
 import math
@@ -282,7 +283,12 @@ def discover(inputs: Iterable[str | Path], suffixes: Iterable[str] | None = None
 
 
 def file_sha256(path: str | Path) -> str:
-    """sha256 (hex) of a file's content.  OSError if it cannot be read."""
+    """sha256 (hex) of a file's content.  OSError if it cannot be read, or is not a
+    regular file (a pipe would block the batch before any worker starts)."""
+    st = os.stat(path)
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) else "not a file"
+        raise OSError(errno.EINVAL, f"not a regular file ({kind})")
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):

@@ -17,6 +17,7 @@ z up, y = closing direction, x along the jaws.
 from __future__ import annotations
 
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -611,13 +612,18 @@ def _check_joints(g: "Gripper", source: str) -> None:
                               f"the pads to {key} = {w:g} mm (half of it must lie within offset ± radius)")
 
 
+#: the largest device or setup file read (bytes)
+DEVICE_FILE_MAX_BYTES = 4 << 20
+
+
 def _read_toml(path: Path) -> dict:
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise DeviceError(f"{path}: cannot read the device file ({exc.strerror or exc})") from None
+    from .gate import read_bounded
+
+    data = read_bounded(path, DEVICE_FILE_MAX_BYTES, "device or setup file (TOML)", DeviceError)
     try:
         return tomllib.loads(data.decode("utf-8"))
+    except RecursionError:
+        raise DeviceError(f"{path}: the TOML is nested too deeply; not a device or setup file") from None
     except UnicodeDecodeError:
         raise DeviceError(f"{path}: not a text file") from None
     except tomllib.TOMLDecodeError as exc:
@@ -706,7 +712,7 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
         path = Path(spec_s)
         if base is not None and not path.is_absolute():
             path = base / path
-        if not path.exists():
+        if not path.exists() and not os.path.islink(path):  # (a link loop is named by the gate)
             from .suggest import did_you_mean
 
             raise DeviceError(
@@ -837,7 +843,7 @@ def load_setup(path: str | Path) -> Setup:
         for a missing file, a bad field, or a device that cannot be loaded.
     """
     p = Path(path)
-    if not p.exists():
+    if not p.exists() and not os.path.islink(p):
         raise DeviceError(f"{path}: no such setup file")
     data = _read_toml(p)
     src = str(p)

@@ -596,15 +596,26 @@ def plan(
     else:
         from .poses import Floor, grasp_poses
 
+        tops: dict[int, float] = {}
+
         def repose(cand, cpose):
-            t = time.perf_counter()
-            say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
-            c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
             opts = grasp_options or GraspOptions()
             # the fingertips clear the jaw tops by the table clearance, and the pads' lower
             # edge (tip_margin above the tips) the jaws' patches by the hand-over clearance
             lift = max(opts.table_clearance, handover_clearance - g.tip_margin)
-            floor = Floor("vise jaws", c2v, v.grip_band + lift, g.retreat)
+            height = v.grip_band + lift
+            # every gripper point stays above that height, so a part whose top in this clamp
+            # pose is not above it cannot be touched there: no search
+            if id(cpose) not in tops:
+                from .geometry import transform_points
+
+                tops[id(cpose)] = float(transform_points(np.asarray(cpose.part2vise), part.vertices)[:, 2].max())
+            if tops[id(cpose)] <= height + tolerances.linear_mm:
+                return []
+            t = time.perf_counter()
+            say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
+            c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
+            floor = Floor("vise jaws", c2v, height, g.retreat)
             found, _ = grasp_poses(part, cand, g, placement, scene, ray, opts, tolerances, load, floors=(floor,))
             posing_time[0] += time.perf_counter() - t
             return found

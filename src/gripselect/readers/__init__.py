@@ -77,16 +77,23 @@ def read_part(
     fmt = format_of(path)
     p = Path(path)
     lim = resolve_limits(limits)
-    if not p.exists():
-        raise ReadError("no such file", path=str(path))
-    if p.is_dir():
-        raise ReadError("this is a folder, not a part file", path=str(path))
-    try:
-        size = p.stat().st_size
-    except OSError as exc:
-        raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=str(path)) from None
+    from ..gate import check_regular
+
+    def gate_error(message: str):
+        # the gate's message starts with the path; ReadError adds it again
+        return ReadError(message.split(": ", 1)[1] if message.startswith(f"{path}: ") else message, path=str(path))
+
+    size = check_regular(p, "part file", gate_error).st_size
     check_file_size(str(path), size, lim)
     max_faces = lim.active("max_faces")
+    try:
+        return _read(p, fmt, units, solid, tolerances, max_faces, lim)
+    except RecursionError:
+        raise ReadError("the file is nested too deeply to be a part file", path=str(path)) from None
+
+
+def _read(p: Path, fmt: str, units, solid, tolerances, max_faces, lim):
+    path = p
     if fmt == "flat":
         from .flatfile import read_flat
 

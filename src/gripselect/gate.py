@@ -1,0 +1,56 @@
+"""The input gate: what every file gripselect opens must be (issue 20).
+
+- a regular file (after following links): a pipe, a device (``/dev/zero``), a socket or a
+  folder is refused at once, never read;
+- a link loop is named as one, not as "no such file";
+- read with a bound: at most ``limit`` bytes are read, whatever ``st_size`` says.
+
+Each check raises the caller's error class (ReadError for parts, DeviceError for device
+and setup files, PlanFileError for plan files) with the path and what is wrong.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+from pathlib import Path
+
+__all__ = ["check_regular", "read_bounded"]
+
+
+def check_regular(path, what: str, error) -> os.stat_result:
+    """The file's stat, or ``error(message)`` unless it is an existing regular file.
+
+    what : what the file should be ("part file", "device file", …), for the message."""
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise error(f"{path}: a symbolic link loop, not a {what}") from None
+        if exc.errno == errno.ENOENT:
+            dangling = os.path.islink(p)
+            raise error(f"{path}: {'a link to a file that does not exist' if dangling else 'no such file'}") from None
+        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{path}: this is a folder, not a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a character device" if stat.S_ISCHR(st.st_mode)
+                else "a block device" if stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "not a regular file")
+        raise error(f"{path}: is not a regular file ({kind}); give a {what}")
+    return st
+
+
+def read_bounded(path, limit: int, what: str, error) -> bytes:
+    """The bytes of a regular file, at most ``limit``; ``error`` beyond it."""
+    check_regular(path, what, error)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise error(f"{path}: more than {limit / 2**20:.4g} MiB; too big for a {what}")
+    return data
