@@ -80,3 +80,26 @@ def test_deeply_nested_device_toml(tmp_path):
     f.write_text("x = " + "[" * 50000 + "]" * 50000 + "\n")
     r = runner.invoke(app, ["plan", str(CUBE), "-g", str(f)])
     assert r.exit_code == 2 and ("nested too deeply" in r.output or "not valid TOML" in r.output)
+
+
+def test_max_faces_refuses_a_step_file_before_occt_transfers_it(tmp_path):
+    pytest.importorskip("OCP")
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_Pnt
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    from gripselect.errors import LimitError
+    from gripselect.limits import Limits
+    from gripselect.readers import read_part
+
+    shape = BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 64, 20, 10).Shape()
+    for i in range(15):  # 15 slots: 6 + 4 x 15 = 66 faces
+        shape = BRepAlgoAPI_Cut(shape, BRepPrimAPI_MakeBox(gp_Pnt(2 + 4 * i, -1, 5), 2, 22, 6).Shape()).Shape()
+    path = tmp_path / "slots.step"
+    w = STEPControl_Writer()
+    w.Transfer(shape, STEPControl_AsIs)
+    w.Write(str(path))
+    with pytest.raises(LimitError, match=r"has 66 faces \(counted in the file's entity table, before OCCT reads it\)"):
+        read_part(path, limits=Limits(max_faces=20))
+    assert len(read_part(path, limits=Limits(max_faces=100)).faces) == 66

@@ -252,6 +252,40 @@ _LIST_SOLIDS = 40
 # -- public entry ----------------------------------------------------------------------------------
 
 
+_FACE_ENTITIES = (b"ADVANCED_FACE(", b"FACE_SURFACE(")
+_SOLID_ENTITIES = (b"MANIFOLD_SOLID_BREP(", b"BREP_WITH_VOIDS(")
+
+
+def _early_face_count(p: Path, src: str, max_faces: int) -> None:
+    """--max-faces before OCCT's transfer, which alone can take minutes on a hostile file
+    (5,006 faces sharing one bound: over 200 s): the faces counted in the entity table.
+    Only for a file with at most one solid (with several, the chosen one may be under
+    the limit; those are counted after the transfer)."""
+    from ..limits import check_count
+
+    faces = solids = 0
+    tail = b""
+    try:
+        with p.open("rb") as fh:
+            while True:
+                chunk = fh.read(8 << 20)
+                if not chunk:
+                    break
+                block = (tail + chunk).upper().replace(b" ", b"")
+                faces += sum(block.count(k) for k in _FACE_ENTITIES)
+                solids += sum(block.count(k) for k in _SOLID_ENTITIES)
+                tail = chunk[-64:]
+                # an entity name cut at the chunk edge is counted in the next block; one whole
+                # in the tail is counted twice: subtract those
+                t = tail.upper().replace(b" ", b"")
+                faces -= sum(t.count(k) for k in _FACE_ENTITIES)
+                solids -= sum(t.count(k) for k in _SOLID_ENTITIES)
+    except OSError as exc:
+        raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=src) from None
+    if solids <= 1:
+        check_count(src, "max_faces", faces, max_faces, "counted in the file's entity table, before OCCT reads it")
+
+
 def read_cad(
     path: str | Path,
     *,
@@ -286,6 +320,8 @@ def read_cad(
     if fmt in ("iges", "brep") and not _IN_CHILD and hasattr(os, "fork"):
         sniff_cad(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
         return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+    if fmt == "step" and max_faces:
+        _early_face_count(p, src, max_faces)
     t0 = time.perf_counter()
     try:
         shape, declared, warnings, occt, labels = _load(p, fmt, src)
