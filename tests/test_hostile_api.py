@@ -147,3 +147,17 @@ def test_a_bug_is_exit_3_not_1(monkeypatch):
     r = runner.invoke(app, ["plan", str(CUBE), "-g", "cdws-gripper"])
     assert r.exit_code == INTERNAL_ERROR_EXIT == 3
     assert "internal error: ValueError: a bug (please report" in r.output
+
+
+@pytest.mark.parametrize("name,raw,shown", [
+    ("markup", "[/bold] bad [red]red[/red]", "[/bold] bad [red]red[/red]"),
+    ("esc", "evil \x1b]0;pwned\x07 \x1b[2J clear", "evil \\x1b]0;pwned\\x07 \\x1b[2J clear"),
+])
+def test_part_names_are_data_in_the_terminal(tmp_path, name, raw, shown):
+    f = tmp_path / f"{name}.flat"
+    f.write_text(CUBE.read_text().replace("' Cuboid '", f"'{raw}'"))
+    for args in (["plan", str(f), "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4"], ["inspect", str(f)]):
+        r = runner.invoke(app, args)
+        assert r.exit_code in (0, 1), r.output
+        assert shown in r.output  # the name as written: markup not applied, escapes visible
+        assert "\x1b]" not in r.output and "\x07" not in r.output and "\x1b[2J" not in r.output

@@ -90,8 +90,11 @@ def _limits(max_faces: Optional[int], max_file_mb: Optional[float]):
 
 
 def _fail(message: str, code: int = 2) -> None:
-    # plain text, never wrapped: scripts and tests match on it
-    sys.stderr.write(f"error: {message}\n")
+    # plain text, never wrapped: scripts and tests match on it; control characters from a
+    # file's bytes are escaped, never sent to the terminal raw
+    from .report.table import clean
+
+    sys.stderr.write(f"error: {clean(message)}\n")
     raise typer.Exit(code)
 
 

@@ -7,6 +7,19 @@ from rich.console import Console, Group
 from rich.table import Table
 from rich.text import Text
 
+
+def clean(text) -> str:
+    """Text from a file, safe for a terminal: control characters (ESC, BEL, …) shown as
+    ``\\x1b`` escapes, never sent raw.  (Rich markup in it is neutralised by printing it
+    as :class:`rich.text.Text` or with ``markup=False``.)"""
+    return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
+                   for ch in str(text))
+
+
+def _plain(text) -> Text:
+    """A Text of file-derived words: no markup parsed, no control characters."""
+    return Text(clean(text))
+
 __all__ = ["stage_rows", "stage_table", "candidate_table", "devices_table", "inspect_table", "print_plan",
            "print_inspect", "NOT_EVALUATED"]
 
@@ -81,11 +94,11 @@ def stage_rows(plan) -> list[tuple[str, str]]:
 
 
 def stage_table(plan) -> Table:
-    t = Table(title=f"gripselect: {plan.part.name}", box=box.SIMPLE_HEAVY, show_lines=True)
+    t = Table(title=_plain(f"gripselect: {plan.part.name}"), box=box.SIMPLE_HEAVY, show_lines=True)
     t.add_column("OPERATION", style="bold", no_wrap=True)
-    t.add_column(plan.part.name.upper() or "PART")
+    t.add_column(_plain(plan.part.name.upper() or "PART"))
     for op, text in stage_rows(plan):
-        t.add_row(op, text)
+        t.add_row(op, _plain(text))  # names from the file are data: no markup, no control characters
     return t
 
 
@@ -218,13 +231,13 @@ def print_plan(plan, console: Console | None = None, *, verbose: bool = False) -
         console.print("seconds per stage: " + ", ".join(f"{k} {v:.3g}" for k, v in plan.timings.items()),
                       markup=False, highlight=False)
     for reason in plan.selection.reasons:
-        console.print(f"  {reason}")
+        console.print(_plain(f"  {reason}"))
     for line in _grasp_lines(plan):
-        console.print(f"  {line}")
+        console.print(_plain(f"  {line}"))
     for s in plan.selection.suggestions:
-        console.print(f"  to fix: {s}")
+        console.print(_plain(f"  to fix: {s}"))
     for note in plan.notes:
-        console.print(Text(f"note: {note}", style="yellow"))
+        console.print(Text(clean(f"note: {note}"), style="yellow"))
 
 
 def devices_table(devices, width: int = 80):
@@ -253,10 +266,10 @@ def devices_table(devices, width: int = 80):
 
 
 def inspect_table(part) -> Table:
-    t = Table(title=f"{part.name} ({part.format}, {part.units})", box=box.SIMPLE_HEAVY, show_lines=True)
+    t = Table(title=_plain(f"{part.name} ({part.format}, {part.units})"), box=box.SIMPLE_HEAVY, show_lines=True)
     t.add_column("OPERATION", style="bold")
     t.add_column("result")
-    t.add_row("PARSER", "\n".join([_counts_line(dict(part.counts)), *_file_labels(part)]))
+    t.add_row("PARSER", _plain("\n".join([_counts_line(dict(part.counts)), *_file_labels(part)])))
     lc = part.label_counts
     lines = [f"{sum(lc.values())} planar faces"] + [f"{lc[k]} {k}" for k in ("x-y", "y-z", "z-x", "oblique")]
     lines.append("faces by surface: " + ", ".join(f"{v} {k}" for k, v in part.surface_type_counts.items()))
@@ -264,7 +277,7 @@ def inspect_table(part) -> Table:
     lines.append(f"volume {rows['volume_mm3']:.6g} mm³, centroid ({', '.join(f'{x:.4g}' for x in rows['centroid_mm'])}) mm")
     lo, hi = rows["bounds_mm"]
     lines.append("size " + " × ".join(f"{h - l:.4g}" for l, h in zip(lo, hi)) + " mm")
-    t.add_row("FACER", "\n".join(lines))
+    t.add_row("FACER", _plain("\n".join(lines)))
     return t
 
 
@@ -289,7 +302,7 @@ def print_inspect(part, console: Console | None = None) -> None:
     console = console or Console()
     console.print(inspect_table(part))
     for w in part.warnings:
-        console.print(Text(f"note: {w}", style="yellow"))
+        console.print(Text(clean(f"note: {w}"), style="yellow"))
 
 
 def verification_table(results) -> Table:
