@@ -103,3 +103,38 @@ def test_max_faces_refuses_a_step_file_before_occt_transfers_it(tmp_path):
     with pytest.raises(LimitError, match=r"has 66 faces \(counted in the file's entity table, before OCCT reads it\)"):
         read_part(path, limits=Limits(max_faces=20))
     assert len(read_part(path, limits=Limits(max_faces=100)).faces) == 66
+
+
+@pytest.mark.parametrize("factor,ok", [("25.4", True), ("-25.4", False), ("0.", False), ("1.E12", False),
+                                       ("1.E-12", False)])
+def test_step_length_unit_factor_must_be_positive_and_plausible(tmp_path, factor, ok):
+    pytest.importorskip("OCP")
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_Pnt
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    from gripselect.errors import ReadError
+    from gripselect.readers import read_part
+
+    base = tmp_path / "box.step"
+    w = STEPControl_Writer()
+    w.Transfer(BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 1, 2, 3).Shape(), STEPControl_AsIs)
+    w.Write(str(base))
+    text = base.read_text()
+    import re
+
+    m = re.search(r"#(\d+) = \( LENGTH_UNIT\(\) NAMED_UNIT\(\*\) SI_UNIT\(\.MILLI\.,\.METRE\.\) \);", text)
+    assert m, "the writer's mm unit entity"
+    n = m.group(1)
+    text = text.replace(m.group(0), f"#{n} = ( CONVERSION_BASED_UNIT('INCH',#990001) LENGTH_UNIT() NAMED_UNIT(#990002) );\n"
+                        f"#990001 = LENGTH_MEASURE_WITH_UNIT(LENGTH_MEASURE({factor}),#990003);\n"
+                        "#990003 = ( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) );\n"
+                        "#990002 = DIMENSIONAL_EXPONENTS(1.,0.,0.,0.,0.,0.,0.);")
+    f = tmp_path / "unit.step"
+    f.write_text(text)
+    if ok:
+        part = read_part(f)
+        assert part.volume == pytest.approx(6 * 25.4 ** 3, rel=1e-6)  # inches, converted to mm
+    else:
+        with pytest.raises(ReadError, match="a length unit must be a positive factor"):
+            read_part(f)

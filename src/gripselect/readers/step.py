@@ -100,6 +100,7 @@ file's stem) and ``color`` (the solid's colour, or None).
 from __future__ import annotations
 
 import math
+import re
 import os
 import tempfile
 import threading
@@ -256,11 +257,20 @@ _FACE_ENTITIES = (b"ADVANCED_FACE(", b"FACE_SURFACE(")
 _SOLID_ENTITIES = (b"MANIFOLD_SOLID_BREP(", b"BREP_WITH_VOIDS(")
 
 
-def _early_face_count(p: Path, src: str, max_faces: int) -> None:
-    """--max-faces before OCCT's transfer, which alone can take minutes on a hostile file
-    (5,006 faces sharing one bound: over 200 s): the faces counted in the entity table.
-    Only for a file with at most one solid (with several, the chosen one may be under
-    the limit; those are counted after the transfer)."""
+_UNIT_FACTOR = re.compile(rb"LENGTH_MEASURE_WITH_UNIT\(LENGTH_MEASURE\(([^)]*)\)")
+#: the plausible range of a length unit's conversion factor (1e-6: a micrometre in mm … 1e6: a km in mm)
+UNIT_FACTOR_RANGE = (1e-6, 1e6)
+
+
+def _early_scan(p: Path, src: str, max_faces: int | None) -> None:
+    """Checks of the STEP text before OCCT's transfer, which alone can take minutes on a
+    hostile file (5,006 faces sharing one bound: over 200 s):
+
+    - ``--max-faces`` on the faces counted in the entity table, for a file with at most
+      one solid (with several, the chosen one may be under the limit; those are
+      counted after the transfer);
+    - every length unit defined by conversion must have a positive, plausible factor: a
+      negative one mirrors the part, zero or 1e-12 collapses it, 1e12 blows it up."""
     from ..limits import check_count
 
     faces = solids = 0
@@ -271,7 +281,18 @@ def _early_face_count(p: Path, src: str, max_faces: int) -> None:
                 chunk = fh.read(8 << 20)
                 if not chunk:
                     break
-                block = (tail + chunk).upper().replace(b" ", b"")
+                block = (tail + chunk).upper().replace(b" ", b"").replace(b"\r", b"").replace(b"\n", b"")
+                for m in _UNIT_FACTOR.finditer(block):
+                    text = m.group(1).decode("latin-1")
+                    try:
+                        factor = float(text)
+                    except ValueError:
+                        factor = math.nan
+                    lo, hi = UNIT_FACTOR_RANGE
+                    if not (math.isfinite(factor) and lo <= factor <= hi):
+                        raise ReadError(f"the file defines a length unit as {text} times another unit; a length unit "
+                                        f"must be a positive factor between {lo:g} and {hi:g} (a negative one would "
+                                        "mirror the part, zero would collapse it)", path=src)
                 faces += sum(block.count(k) for k in _FACE_ENTITIES)
                 solids += sum(block.count(k) for k in _SOLID_ENTITIES)
                 tail = chunk[-64:]
@@ -282,7 +303,7 @@ def _early_face_count(p: Path, src: str, max_faces: int) -> None:
                 solids -= sum(t.count(k) for k in _SOLID_ENTITIES)
     except OSError as exc:
         raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=src) from None
-    if solids <= 1:
+    if solids <= 1 and max_faces:
         check_count(src, "max_faces", faces, max_faces, "counted in the file's entity table, before OCCT reads it")
 
 
@@ -320,8 +341,8 @@ def read_cad(
     if fmt in ("iges", "brep") and not _IN_CHILD and hasattr(os, "fork"):
         sniff_cad(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
         return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
-    if fmt == "step" and max_faces:
-        _early_face_count(p, src, max_faces)
+    if fmt == "step":
+        _early_scan(p, src, max_faces)
     t0 = time.perf_counter()
     try:
         shape, declared, warnings, occt, labels = _load(p, fmt, src)
