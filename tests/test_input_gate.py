@@ -138,3 +138,36 @@ def test_step_length_unit_factor_must_be_positive_and_plausible(tmp_path, factor
     else:
         with pytest.raises(ReadError, match="a length unit must be a positive factor"):
             read_part(f)
+
+
+def test_a_byte_order_mark_does_not_break_a_flat_file(tmp_path):
+    from gripselect.readers import read_part
+
+    f = tmp_path / "bom.flat"
+    f.write_bytes(b"\xef\xbb\xbf" + CUBE.read_bytes())
+    assert len(read_part(f).faces) == len(read_part(CUBE).faces) == 6
+
+
+@pytest.mark.parametrize("fmt", ["flat", "stl"])
+def test_empty_units_are_an_error_not_the_default(tmp_path, fmt):
+    import trimesh
+
+    f = CUBE if fmt == "flat" else tmp_path / "b.stl"
+    if fmt == "stl":
+        trimesh.creation.box((10, 10, 10)).export(f)
+    r = runner.invoke(app, ["inspect", str(f), "--units", ""])
+    assert r.exit_code == 2 and "expected a length unit name" in r.output
+
+
+def test_png_keeps_matplotlib_out_of_the_home_folder(tmp_path):
+    pytest.importorskip("matplotlib")
+    home, cache = tmp_path / "home", tmp_path / "cache"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("MPLCONFIGDIR", "XDG_CACHE_HOME", "XDG_CONFIG_HOME")}
+    env.update(HOME=str(home), GRIPSELECT_CACHE=str(cache))
+    r = subprocess.run([str(EXE), "plan", str(CUBE), "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4",
+                        "--png", str(tmp_path / "p.png")], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode in (0, 1), r.stderr
+    assert (tmp_path / "p.png").stat().st_size > 1000
+    assert not (home / ".config" / "matplotlib").exists() and not (home / ".cache" / "matplotlib").exists()
+    assert (cache / "matplotlib").is_dir()

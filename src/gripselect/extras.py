@@ -23,6 +23,29 @@ EXTRAS: dict[str, tuple[str, ...]] = {
 }
 
 
+def matplotlib_config() -> None:
+    """matplotlib writes its font cache and config under ~/.cache and ~/.config unless
+    MPLCONFIGDIR says otherwise: point it at gripselect's own cache folder (unless the
+    user set it), so drawing a picture leaves nothing in the home folder's other places."""
+    import os
+    import sys
+    from pathlib import Path
+
+    if "MPLCONFIGDIR" in os.environ or "matplotlib" in sys.modules:
+        return
+    env = os.environ.get("GRIPSELECT_CACHE")
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(env) if env else (Path(xdg) if xdg else Path.home() / ".cache") / "gripselect"
+    folder = base / "matplotlib"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="gripselect-mpl-"))
+    os.environ["MPLCONFIGDIR"] = str(folder)
+
+
 def require(module: str, extra: str, feature: str) -> ModuleType:
     """Import ``module`` for ``feature``, which the pyproject extra ``extra`` installs.
 
@@ -30,6 +53,8 @@ def require(module: str, extra: str, feature: str) -> ModuleType:
     Raises MissingExtraError (a UsageError: the CLI prints ``error: …`` and exits 2)
     when the module is not installed, naming the extra to install.
     """
+    if module.split(".")[0] == "matplotlib":
+        matplotlib_config()
     try:
         return importlib.import_module(module)
     except ImportError as exc:

@@ -76,6 +76,10 @@ def read_part(
     """
     fmt = format_of(path)
     p = Path(path)
+    if units is not None and (not isinstance(units, str) or not units.strip()):
+        from ..errors import UsageError
+
+        raise UsageError(f"--units: expected a length unit name like 'mm' or 'in', found {units!r}")
     lim = resolve_limits(limits)
     from ..gate import check_regular
 

@@ -981,6 +981,7 @@ def parse_flat(text: str, *, path: str = "<string>", units: str = "in", toleranc
     ``max_faces``: LimitError when /FACES holds more records (None: no limit)."""
     if units not in UNIT_SCALE:
         raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_SCALE)}", path=path)
+    text = text[1:] if text.startswith("\ufeff") else text  # a byte-order mark is not text
     reader = _Reader(text, path, UNIT_SCALE[units], tolerances, max_faces)
     reader.units = units
     return reader.parse(Path(path).stem)
@@ -997,6 +998,8 @@ def read_flat(path: str | Path, *, units: str = "in", tolerances: Tolerances = D
         raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=str(path)) from None
     if b"\x00" in data[:4096]:
         raise ReadError("this is a binary file, not an AMRF flat file", path=str(path))
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]  # a UTF-8 byte-order mark (editors on Windows write one): not part of the text
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
