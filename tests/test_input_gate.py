@@ -171,3 +171,28 @@ def test_png_keeps_matplotlib_out_of_the_home_folder(tmp_path):
     assert (tmp_path / "p.png").stat().st_size > 1000
     assert not (home / ".config" / "matplotlib").exists() and not (home / ".cache" / "matplotlib").exists()
     assert (cache / "matplotlib").is_dir()
+
+
+def test_a_3mf_that_unpacks_past_the_limit_is_refused_unpacked(tmp_path):
+    import zipfile
+
+    from gripselect.errors import LimitError
+    from gripselect.limits import Limits
+    from gripselect.readers import read_part
+
+    f = tmp_path / "bomb.3mf"
+    with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("3D/3dmodel.model", b"\0" * (24 << 20))  # 24 MiB of zeros, some 24 KB packed
+    assert f.stat().st_size < 1 << 20
+    with pytest.raises(LimitError, match=r"unpacks to 24 MiB, over the limit of 8 MiB"):
+        read_part(f, limits=Limits(max_file_mb=8))
+
+
+def test_a_gltf_buffer_that_is_a_pipe_is_refused(fifo, tmp_path):
+    import json
+
+    fifo("buf.bin")
+    f = tmp_path / "part.gltf"
+    f.write_text(json.dumps({"asset": {"version": "2.0"}, "buffers": [{"uri": "buf.bin", "byteLength": 36}]}))
+    r = _run("plan", f, "-g", "cdws-gripper")
+    assert r.returncode == 2 and "buffer 'buf.bin'" in r.stderr and "is not a regular file" in r.stderr

@@ -111,7 +111,7 @@ def _read(p: Path, fmt: str, units, solid, tolerances, max_faces, lim):
     from .mesh import read_mesh
 
     return read_mesh(p, fmt=fmt, units=units or "mm", solid=solid, tolerances=tolerances, max_faces=max_faces,
-                     max_triangles=lim.active("max_triangles"))
+                     max_triangles=lim.active("max_triangles"), max_file_mb=lim.active("max_file_mb"))
 
 
 def _ocp_shape(obj):

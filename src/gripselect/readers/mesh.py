@@ -174,6 +174,7 @@ def read_mesh(
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     max_faces: int | None = None,
     max_triangles: int | None = None,
+    max_file_mb: float | None = None,
 ) -> Part:
     """Read a triangle mesh file into a :class:`Part` (mm).
 
@@ -204,7 +205,7 @@ def read_mesh(
         # a binary STL declares its count: refuse it before parsing (see docs/limits.md)
         check_count(source, "max_triangles", _binary_stl_triangles(p) if fmt == "stl" else 0, max_triangles,
                     "in the mesh file")
-    vertices, faces, declared, warns = _load(p, fmt)
+    vertices, faces, declared, warns = _load(p, fmt, max_file_mb)
     if max_triangles:
         check_count(source, "max_triangles", len(faces), max_triangles, "in the mesh file")
     if declared and declared != units:
@@ -356,7 +357,48 @@ def _part_from_clean_mesh(V, F, *, name, source, format, units, tolerances, warn
 # -- loading ------------------------------------------------------------------------------
 
 
-def _load(path: Path, fmt: str) -> tuple[np.ndarray, np.ndarray, str | None, list[str]]:
+def _unpacked_check(data: bytes, source: str, max_file_mb: float | None) -> None:
+    """A 3MF package is a zip: its members' unpacked size counts against --max-file-mb
+    (a 3 MB package can unpack to 3 GB), read from the zip's directory before unpacking."""
+    import zipfile
+
+    from ..limits import _how_to_raise
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            total = sum(max(0, i.file_size) for i in z.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        return  # not a zip: trimesh's parser says what is wrong
+    if max_file_mb and total > max_file_mb * 2**20:
+        from ..errors import LimitError
+
+        raise LimitError(f"{source}: the package unpacks to {total / 2**20:.4g} MiB, over the limit of {max_file_mb:g} "
+                         f"MiB; {_how_to_raise('max_file_mb')}")
+
+
+def _external_buffers(tree: dict, path: Path, source: str, max_file_mb: float | None) -> None:
+    """A glTF file's external buffers and images go through the input gate: regular files
+    only (a pipe next to the file would be read forever), their sizes within the limit."""
+    from ..gate import check_regular
+
+    total = 0
+    for key in ("buffers", "images"):
+        for item in tree.get(key) or []:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if not isinstance(uri, str) or uri.startswith("data:"):
+                continue
+            ref = path.parent / uri
+            st = check_regular(ref, f"glTF {key[:-1]}", lambda m: ReadError(f"{key[:-1]} {uri!r}: {m}", path=source))
+            total += st.st_size
+    if max_file_mb and total > max_file_mb * 2**20:
+        from ..errors import LimitError
+        from ..limits import _how_to_raise
+
+        raise LimitError(f"{source}: its external buffers are {total / 2**20:.4g} MiB, over the limit of {max_file_mb:g} "
+                         f"MiB; {_how_to_raise('max_file_mb')}")
+
+
+def _load(path: Path, fmt: str, max_file_mb: float | None = None) -> tuple[np.ndarray, np.ndarray, str | None, list[str]]:
     """(vertices (n, 3) float in file units, faces (m, 3) int, declared unit or None, warnings)."""
     import trimesh
 
@@ -398,8 +440,11 @@ def _load(path: Path, fmt: str) -> tuple[np.ndarray, np.ndarray, str | None, lis
             tree = None
         if not isinstance(tree, dict):
             raise ReadError(f"expected {what} (a JSON document), found something that is not JSON", path=source)
+        _external_buffers(tree, path, source, max_file_mb)
         file_obj = source  # external buffers resolve relative to the file
     elif fmt in ("glb", "3mf", "ply"):
+        if fmt == "3mf":
+            _unpacked_check(data, source, max_file_mb)
         file_obj = io.BytesIO(data)
     try:
         scene = trimesh.load_scene(file_obj, file_type=fmt, process=False)
