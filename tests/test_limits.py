@@ -106,7 +106,8 @@ def test_cad_faces_before_meshing(tmp_path):
     from test_step_reader import box as occt_box, write_brep, write_step
 
     step = write_step(occt_box(10, 20, 30), tmp_path / "b.step")
-    with pytest.raises(LimitError, match=r"b\.step: the part has 6 faces \(faces of the solid, before meshing\), over the limit of 5"):
+    # (a single-solid STEP file: counted in its entity table, before OCCT's transfer)
+    with pytest.raises(LimitError, match=r"b\.step: the part has 6 faces \(counted in the file's entity table, before OCCT reads it\), over the limit of 5"):
         read_part(step, limits=Limits(max_faces=5))
     # read in a forked child (BREP), and in the isolated child (a damaged STEP): the limit comes back
     brep = write_brep(occt_box(10, 20, 30), tmp_path / "b.brep")
