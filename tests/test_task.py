@@ -78,7 +78,7 @@ def test_parse_errors_name_the_word(text, match):
     ("TRANSFER cube FROM table TO kiln", r"unknown place 'kiln'"),
 ])
 def test_cli_bad_words_exit_2(command, match):
-    result = run(["task", CUBE, command, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4"])
+    result = run(["task", CUBE, command, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4"])
     assert result.exit_code == 2
     assert "Traceback" not in result.output
     import re
@@ -98,7 +98,7 @@ def test_task_file_forms(tmp_path):
     bad.write_text('verb = "TRANSFER"\ncolour = "red"\n')
     with pytest.raises(UsageError, match=r"bad.toml: unknown field 'colour'"):
         load_task_file(bad)
-    result = run(["task", CUBE, "--task", str(b), "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--json"])
+    result = run(["task", CUBE, "--task", str(b), "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "--json"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["clamp"]["candidate"] == 1
 
@@ -270,7 +270,7 @@ def test_no_sequence_cli_exit_1(tmp_path):
     p.write_text(box(24, 60, 22, name="block"))
     out, page, mv = tmp_path / "t.json", tmp_path / "t.html", tmp_path / "m.json"
     result = run(["task", str(p), "TRANSFER block FROM table TO vise FOR machining f1", "--units", "mm",
-                  "-g", str(DATA / "task-gripper.toml"), "-v", str(DATA / "test-vise.toml"), "--rest-on", "f1",
+                  "-g", str(DATA / "task-gripper.toml"), "-V", str(DATA / "test-vise.toml"), "--rest-on", "f1",
                   "--no-regrasp", "-o", str(out), "--html", str(page), "--moveit", str(mv)])
     assert result.exit_code == 1
     assert "no_handover" in result.stdout and "no sequence" in result.stderr
@@ -375,7 +375,7 @@ def test_cli_needs_exactly_one_task(tmp_path):
     f = tmp_path / "t.toml"
     f.write_text('command = "GRASP part"\n')
     for args in ([], [CUBE_TASK, "--task", str(f)]):
-        r = run(["task", CUBE, *args, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4"])
+        r = run(["task", CUBE, *args, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4"])
         assert r.exit_code == 2 and "either as the second argument or with --task" in r.stderr
     help_text = run(["task", "--help"]).stdout
     for opt in ("--gripper", "--vise", "--setup", "--rest-on", "--json", "--output", "--html", "--moveit", "--task"):

@@ -20,7 +20,7 @@ CUBE = str(resources.files("gripselect") / "examples" / "cube.flat")
 def cube_task_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("task") / "cube-task.json"
     result = CliRunner().invoke(app, ["task", CUBE, "TRANSFER cube FROM table TO vise FOR deburring S2", "-g",
-                                      "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "-o", str(path)])
+                                      "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "-o", str(path)])
     assert result.exit_code == 0, result.output
     return path
 

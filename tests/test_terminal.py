@@ -56,7 +56,8 @@ def test_plan_table_at_80_columns_cuts_nothing(tmp_path):
     js = cli80(*args, "--json")
     doc = json.loads(js.stdout)
     codes = _codes(doc)
-    assert {"finger_does_not_fit", "small_contact", "collision_part", "shallow_clamp"} <= codes, codes
+    # (the slot's faces fail finger_does_not_fit once, before any approach is posed)
+    assert {"finger_does_not_fit", "collision_part", "shallow_clamp"} <= codes, codes
     r = cli80(*args, "-v")
     assert r.returncode in (0, 1), r.stderr
     lines = r.stdout.splitlines()

@@ -12,7 +12,7 @@ def clean(text) -> str:
     """Text from a file, safe for a terminal: control characters (ESC, BEL, …) shown as
     ``\\x1b`` escapes, never sent raw.  (Rich markup in it is neutralised by printing it
     as :class:`rich.text.Text` or with ``markup=False``.)"""
-    return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
+    return "".join(ch if ch.isprintable() or ch in " \n" else ch.encode("unicode_escape").decode("ascii")
                    for ch in str(text))
 
 
