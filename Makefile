@@ -12,13 +12,14 @@ STAMP := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	@$(PY) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "gripselect needs Python >= 3.11; set PY=python3.11 or newer")'
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[test,service]'
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/gripselect demo --output out
 
 test: $(STAMP) chromium
+test: postgresql
 	$(BIN)/python -m pytest -q
 
 # a longer fuzzing run: FUZZ_EXAMPLES inputs per target (fewer for the slow CAD targets,
@@ -37,6 +38,17 @@ chromium:
 	  (apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium) \
 	    || echo "warning: could not install chromium; the HTML report's browser tests will be skipped"; \
 	else echo "note: chromium is not installed (installing it needs apt-get and root); the HTML report's browser tests will be skipped"; fi
+
+# Debian's PostgreSQL server for the service's PostgreSQL tests (they start a throw-away
+# cluster as the postgres user, and skip, saying so, without it): installed with apt-get
+# when it is missing and we are root; never fails the build
+.PHONY: postgresql
+postgresql:
+	@if ls /usr/lib/postgresql/*/bin/pg_ctl >/dev/null 2>&1; then :; \
+	elif command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	  (apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q postgresql) \
+	    || echo "warning: could not install postgresql; the service's PostgreSQL tests will be skipped"; \
+	else echo "note: postgresql is not installed (installing it needs apt-get and root); the service's PostgreSQL tests will be skipped"; fi
 
 clean:
 	rm -rf $(VENV) out build *.egg-info src/*.egg-info .pytest_cache

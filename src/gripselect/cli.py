@@ -372,6 +372,12 @@ def demo(
         _out.print(f"wrote {path}", markup=False, highlight=False)
 
 
+# the workcell service (serve, db upgrade, token create): gripselect/cli_service.py
+from .cli_service import register as _register_service  # noqa: E402
+
+_register_service(app)
+
+
 def main() -> None:
     """Entry point of the ``gripselect`` script."""
     try:

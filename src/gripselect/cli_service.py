@@ -1,0 +1,124 @@
+"""The service's commands: ``gripselect serve``, ``gripselect db upgrade``, ``gripselect token create``.
+
+Registered on the main app by :mod:`gripselect.cli`; the service's modules (FastAPI,
+SQLAlchemy, …, the ``[service]`` extra) load only when one of these commands runs.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .errors import GripselectError, UsageError
+
+DATA_OPT = typer.Option(Path("gripselect-data"), "--data", help="Data directory: stored files, and the SQLite database unless --db is given.")
+DB_OPT = typer.Option(None, "--db", help="Database URL (default: sqlite:///DATA/gripselect.db; PostgreSQL: postgresql+psycopg://USER@HOST:PORT/DB).")
+
+db_app = typer.Typer(no_args_is_help=True, help="The service's database.")
+token_app = typer.Typer(no_args_is_help=True, help="API tokens of the service.")
+
+
+def _need_service():
+    try:
+        import fastapi  # noqa: F401
+        import sqlalchemy  # noqa: F401
+    except ImportError as exc:
+        raise UsageError(f"the service needs the [service] extra: pip install 'gripselect[service]' ({exc})") from None
+
+
+def _fail(message: str) -> None:
+    sys.stderr.write(f"error: {message}\n")
+    raise typer.Exit(2)
+
+
+def _config(data: Path, db: Optional[str], **kw):
+    from .service.config import ServiceConfig
+
+    return ServiceConfig(data=data, db=db, **kw)
+
+
+def serve(
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (default loopback only)."),
+    port: int = typer.Option(8765, "--port", min=0, max=65535, help="Port to bind."),
+    data: Path = DATA_OPT,
+    db: Optional[str] = DB_OPT,
+    workers: int = typer.Option(2, "--workers", "-j", min=0, help="Worker processes that plan (0: queue only)."),
+    timeout: float = typer.Option(300.0, "--timeout", min=0.0, help="Seconds one job may take; 0 = no limit."),
+    memory_limit: float = typer.Option(4096.0, "--memory-limit", min=0.0, help="MiB of address space per worker (RLIMIT_AS); 0 = no limit."),
+    lease: float = typer.Option(30.0, "--lease", min=0.5, help="Seconds a claimed job stays claimed without its worker's heartbeat."),
+    retries: int = typer.Option(3, "--max-attempts", min=1, help="Claims of one job before it is failed (a worker that dies uses one)."),
+    public_read: bool = typer.Option(False, "--public-read", help="Allow reads without a token (writes always need one)."),
+    cors: List[str] = typer.Option([], "--cors-origin", help="Allow this origin by CORS (repeat; default: CORS off)."),
+    max_upload_mb: float = typer.Option(64.0, "--max-upload-mb", min=0.001, help="Largest upload, MiB."),
+) -> None:
+    """Run the workcell service: parts, devices, cells and plans behind an HTTP API, and a page at /."""
+    try:
+        _need_service()
+        import uvicorn
+
+        from .service.app import create_app
+
+        cfg = _config(data, db, workers=workers, timeout_s=timeout or None, memory_mb=memory_limit or None,
+                      lease_s=lease, max_attempts=retries, public_read=public_read, cors_origins=tuple(cors),
+                      max_upload=int(max_upload_mb * 1024 * 1024))
+        app = create_app(cfg)
+    except GripselectError as exc:
+        _fail(str(exc))
+    sys.stderr.write(f"gripselect serve: http://{host}:{port}/ (data {Path(data).resolve()}, "
+                     f"database {app.state.Session.kw['bind'].url.render_as_string(hide_password=True)})\n")
+    uvicorn.run(app, host=host, port=port, log_level="warning")
+
+
+@db_app.command("upgrade")
+def db_upgrade(data: Path = DATA_OPT, db: Optional[str] = DB_OPT) -> None:
+    """Create or migrate the database schema (Alembic) to this gripselect's version."""
+    try:
+        _need_service()
+        from .service.db import upgrade
+
+        cfg = _config(data, db)
+        before, after = upgrade(cfg.url)
+    except GripselectError as exc:
+        _fail(str(exc))
+    except Exception as exc:  # a driver's error: unreachable server, bad URL
+        _fail(f"cannot migrate the database: {type(exc).__name__}: {exc}")
+    if before == after:
+        print(f"the database is at the newest schema ({after})")
+    else:
+        print(f"migrated the database from {before or 'empty'} to {after}")
+
+
+@token_app.command("create")
+def token_create(
+    name: str = typer.Option(..., "--name", help="Who the token is for (e.g. cell-3)."),
+    data: Path = DATA_OPT,
+    db: Optional[str] = DB_OPT,
+) -> None:
+    """Create an API token; it is printed once, as the last word (only its hash is stored)."""
+    try:
+        _need_service()
+        from .service.app import hash_token, new_token
+        from .service.db import Token, check_migrated, make_engine, sessionmaker_for
+
+        if not name.strip():
+            raise UsageError("--name must not be empty")
+        engine = make_engine(_config(data, db).url)
+        check_migrated(engine)
+        token = new_token()
+        with sessionmaker_for(engine)() as session:
+            session.add(Token(name=name, sha256=hash_token(token)))
+            session.commit()
+        engine.dispose()
+    except GripselectError as exc:
+        _fail(str(exc))
+    print(f"token for {name} (shown once; send it as 'Authorization: Bearer TOKEN'): {token}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add serve, db and token to the main command line."""
+    app.command()(serve)
+    app.add_typer(db_app, name="db")
+    app.add_typer(token_app, name="token")

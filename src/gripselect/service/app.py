@@ -1,0 +1,680 @@
+"""The FastAPI application: parts, devices, cells, plans, and the page at ``/``.
+
+The fixed core (docs/service.md): ``POST /parts``, ``POST /plans``, ``GET /plans/{id}``,
+``GET /plans/{id}/report.html``.  Everything a client may send is checked before anything
+is stored; bad input gets a 4xx with ``{"detail": "<what and where>"}``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import secrets
+import time
+from contextlib import asynccontextmanager
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+from fastapi.templating import Jinja2Templates
+from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
+
+from .. import __version__
+from ..errors import GripselectError
+from . import jobs
+from .config import ServiceConfig
+from .db import CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrated, make_engine, sessionmaker_for
+from .store import Store, safe_filename
+from .upload import HTTPProblem, read_multipart
+
+__all__ = ["create_app", "hash_token", "new_token"]
+
+COOKIE = "gripselect_token"
+#: bytes of one device file or cell
+MAX_SMALL = 1 << 20
+#: the options of POST /plans besides part, revision and cell
+PLAN_KEYS = {"part", "revision", "cell", "gripper", "vise", "rest_on", "expose", "scoring", "material", "density",
+             "approach_step", "table_clearance", "geometry", "posing", "operation"}
+CELL_KEYS = {"name", "gripper", "vise", "rest_on", "expose", "yaw_deg", "position_mm", "material", "density", "table"}
+
+
+def hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode("utf-8")).hexdigest()
+
+
+def new_token() -> str:
+    return "gs_" + secrets.token_urlsafe(32)
+
+
+def _problem(status: int, message: str) -> JSONResponse:
+    return JSONResponse({"detail": message}, status_code=status)
+
+
+def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
+    """The application for ``config``.  NotMigrated if the database is not migrated.
+
+    The workers (``config.workers`` processes) start and stop with the application's lifespan."""
+    engine = make_engine(config.url)
+    check_migrated(engine)
+    Session = sessionmaker_for(engine)
+    store = Store(config.data)
+    templates = Jinja2Templates(directory=str(resources.files("gripselect.service") / "templates"))
+    state: dict[str, Any] = {}
+
+    @asynccontextmanager
+    async def lifespan(app):
+        from .worker import Inspector, Supervisor
+
+        state["inspector"] = Inspector(config.memory_mb, config.timeout_s)
+        sup = Supervisor(config, Session) if (start_workers and config.workers > 0) else None
+        state["supervisor"] = sup
+        if sup is not None:
+            sup.start()
+        try:
+            yield
+        finally:
+            if sup is not None:
+                sup.stop()
+            state["inspector"].close()
+            engine.dispose()
+
+    # no /docs or /redoc: their pages load scripts from a CDN, and no request leaves the machine
+    app = FastAPI(title="gripselect", version=__version__, lifespan=lifespan, docs_url=None, redoc_url=None,
+                  description="Parts, devices, cells and grip/clamp plans of a workcell (docs/service.md).")
+    app.state.config = config
+    app.state.Session = Session
+    app.state.store = store
+    app.state.runtime = state
+    if config.cors_origins:
+        from fastapi.middleware.cors import CORSMiddleware
+
+        app.add_middleware(CORSMiddleware, allow_origins=list(config.cors_origins), allow_methods=["GET", "POST"],
+                           allow_headers=["Authorization", "Content-Type"])
+
+    @app.exception_handler(HTTPProblem)
+    async def _http_problem(request: Request, exc: HTTPProblem):
+        return _problem(exc.status, str(exc))
+
+    @app.exception_handler(GripselectError)
+    async def _bad_input(request: Request, exc: GripselectError):
+        return _problem(422, str(exc))
+
+    # -- tokens
+    def _token_of(request: Request) -> str | None:
+        auth = request.headers.get("authorization")
+        if auth:
+            scheme, _, value = auth.partition(" ")
+            if scheme.lower() != "bearer" or not value.strip():
+                raise HTTPProblem(401, "the Authorization header must be 'Bearer <token>'")
+            return value.strip()
+        return request.cookies.get(COOKIE)
+
+    def _check_token(request: Request, needed: bool) -> str | None:
+        token = _token_of(request)
+        if token is None:
+            if needed:
+                raise HTTPProblem(401, "this needs an API token: send 'Authorization: Bearer <token>' "
+                                       "(make one with `gripselect token create --name NAME`)")
+            return None
+        with Session() as session:
+            row = session.scalars(select(Token).where(Token.sha256 == hash_token(token))).first()
+        if row is None or row.revoked:
+            raise HTTPProblem(401, "the API token is not valid (unknown or revoked)")
+        return row.name
+
+    def reader(request: Request) -> str | None:
+        return _check_token(request, not config.public_read)
+
+    def writer(request: Request) -> str | None:
+        return _check_token(request, True)
+
+    # -- parts
+    async def _store_part(up, number: str | None, name: str | None, material: str | None, units: str | None,
+                          operations_text: str | None) -> dict:
+        from starlette.concurrency import run_in_threadpool
+
+        from ..readers import format_of
+
+        try:
+            if up.path is None:
+                raise HTTPProblem(422, "the upload has no file: give the part file in the multipart field 'file'")
+            fmt = format_of(up.filename)
+            if up.size == 0:
+                raise HTTPProblem(422, f"{up.filename}: the file is empty")
+            operations = _operations(operations_text)
+            if material is not None:
+                from ..devices import MATERIALS
+
+                if material not in MATERIALS:
+                    raise HTTPProblem(422, f"unknown material {material!r}; known: {', '.join(sorted(MATERIALS))}")
+            if units is not None and units not in ("mm", "cm", "m", "in", "inch", "ft", "um"):
+                raise HTTPProblem(422, f"unknown units {units!r}; give mm, cm, m, in, ft or um")
+            read = await run_in_threadpool(state["inspector"].read, up.folder, up.filename, units)
+            if "error" in read:
+                raise HTTPProblem(422, read["error"])
+            entities = set(read["entities"])
+            for op in operations:
+                bad = [e for e in op["expose"] if e not in entities]
+                if bad:
+                    raise HTTPProblem(422, f"operation {op['name']!r}: the part has no entity {', '.join(map(repr, bad))}")
+            number = number.strip() if number and number.strip() else up.sha256[:12]
+            ext = "." + up.filename.rsplit(".", 1)[-1]
+            blob = store.blob_path(up.sha256, ext)
+            store.put_file(up.path, blob)
+            return await run_in_threadpool(_add_revision, number, name, up, fmt, units, material, read, operations)
+        finally:
+            up.discard()
+
+    def _add_revision(number, name, up, fmt, units, material, read, operations) -> dict:
+        for attempt in range(5):
+            with Session() as session:
+                part = session.scalars(select(PartRow).where(PartRow.number == number)).first()
+                if part is None:
+                    part = PartRow(number=number, name=name or read["summary"]["name"] or Path(up.filename).stem)
+                    session.add(part)
+                    session.flush()
+                elif name:
+                    part.name = name
+                last = session.scalars(select(Revision).where(Revision.part_id == part.id)
+                                       .order_by(Revision.revision.desc())).first()
+                if (last is not None and last.sha256 == up.sha256 and last.filename == up.filename
+                        and last.units == units and last.material == material and last.operations == operations):
+                    session.commit()
+                    return _revision_out(part, last, created=False)
+                rev = Revision(part_id=part.id, revision=(last.revision + 1) if last else 1, sha256=up.sha256,
+                               filename=up.filename, format=fmt, size=up.size, units=units, material=material,
+                               summary=read["summary"], entities=read["entities"], operations=operations)
+                session.add(rev)
+                try:
+                    session.commit()
+                except IntegrityError:
+                    session.rollback()
+                    continue
+                return _revision_out(part, rev, created=True)
+        raise HTTPProblem(409, f"part {number}: too many uploads at once; try again")
+
+    @app.post("/parts", status_code=201, tags=["parts"])
+    async def post_part(request: Request, who=Depends(writer)):
+        """Upload a part file (multipart ``file``; optional ``number``, ``name``, ``material``, ``units``,
+        ``operations`` = JSON ``[{"name", "expose": [...]}]``): a new revision under the part number."""
+        up = await read_multipart(request, store, config.max_upload)
+        f = up.fields
+        out = await _store_part(up, f.get("number"), f.get("name"), f.get("material") or None,
+                                f.get("units") or None, f.get("operations"))
+        return JSONResponse(out, status_code=201 if out.pop("created") else 200)
+
+    @app.get("/parts", tags=["parts"])
+    def list_parts(who=Depends(reader)):
+        with Session() as session:
+            parts = session.scalars(select(PartRow).order_by(PartRow.id)).all()
+            return [_part_out(p) for p in parts]
+
+    @app.get("/parts/{part_id}", tags=["parts"])
+    def get_part(part_id: int, who=Depends(reader)):
+        with Session() as session:
+            p = session.get(PartRow, part_id)
+            if p is None:
+                raise HTTPProblem(404, f"no part {part_id}")
+            return _part_out(p, full=True)
+
+    # -- devices
+    @app.post("/devices", status_code=201, tags=["devices"])
+    async def post_device(request: Request, who=Depends(writer)):
+        """Upload a gripper or vise TOML file (multipart ``file``), validated as the CLI validates it."""
+        from starlette.concurrency import run_in_threadpool
+
+        up = await read_multipart(request, store, MAX_SMALL)
+        try:
+            if up.path is None:
+                raise HTTPProblem(422, "the upload has no file: give the device TOML in the multipart field 'file'")
+            if not up.filename.endswith(".toml"):
+                raise HTTPProblem(422, f"{up.filename}: a device file is TOML (.toml)")
+            return await run_in_threadpool(_add_device, up)
+        finally:
+            up.discard()
+
+    def _add_device(up) -> dict:
+        from ..batch import _device_data
+        from ..devices import builtin_devices, load_device
+
+        folder = str(up.folder) + "/"
+        try:
+            dev = load_device(str(up.path))
+        except GripselectError as exc:
+            raise HTTPProblem(422, str(exc).replace(folder, "")) from None
+        if dev.name in builtin_devices():
+            raise HTTPProblem(409, f"{up.filename}: {dev.name!r} is the name of a built-in device; give it another name")
+        text = up.path.read_text(encoding="utf-8")
+        dest = store.device_path(up.sha256)
+        store.put_file(up.path, dest)
+        summary = _device_data(dev)
+        with Session() as session:
+            row = session.scalars(select(DeviceRow).where(DeviceRow.name == dev.name)).first()
+            if row is None:
+                row = DeviceRow(name=dev.name, kind=dev.kind, sha256=up.sha256, toml=text, summary=summary)
+                session.add(row)
+            else:
+                row.kind, row.sha256, row.toml, row.summary = dev.kind, up.sha256, text, summary
+            session.commit()
+            return {"id": row.id, "name": row.name, "kind": row.kind, "sha256": row.sha256}
+
+    @app.get("/devices", tags=["devices"])
+    def list_devices(who=Depends(reader)):
+        from ..batch import _device_data
+        from ..devices import builtin_devices, load_device
+
+        out = [dict(_device_data(load_device(n)), builtin=True) for n in builtin_devices()]
+        with Session() as session:
+            out += [dict(r.summary, builtin=False, sha256=r.sha256) for r in
+                    session.scalars(select(DeviceRow).order_by(DeviceRow.id)).all()]
+        return out
+
+    def _device_spec(name: Any, kind: str) -> str | None:
+        """A built-in name or the stored file of an uploaded device."""
+        from ..devices import builtin_devices
+
+        if name is None:
+            return None
+        if not isinstance(name, str) or not name:
+            raise HTTPProblem(422, f"{kind}: expected a device name, found {name!r}")
+        if name in builtin_devices():
+            return name
+        with Session() as session:
+            row = session.scalars(select(DeviceRow).where(DeviceRow.name == name)).first()
+        if row is None:
+            raise HTTPProblem(422, f"{kind}: no device {name!r}: not a built-in ({', '.join(builtin_devices())}) "
+                                   f"and not uploaded (POST /devices)")
+        if row.kind != kind:
+            raise HTTPProblem(422, f"{kind}: device {name!r} is a {row.kind}, not a {kind}")
+        return str(store.device_path(row.sha256))
+
+    # -- cells
+    @app.post("/cells", status_code=201, tags=["cells"])
+    async def post_cell(request: Request, who=Depends(writer)):
+        """A cell: JSON ``{"name", "gripper", "vise", "rest_on", "expose", "yaw_deg", "position_mm",
+        "material", "density", "table"}``, kept as a setup file and validated as ``--setup`` is."""
+        from starlette.concurrency import run_in_threadpool
+
+        body = await _json_body(request)
+        return await run_in_threadpool(_add_cell, body)
+
+    def _add_cell(body: dict) -> dict:
+        from ..devices import load_setup
+
+        unknown = set(body) - CELL_KEYS
+        if unknown:
+            raise HTTPProblem(422, f"unknown cell field(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(CELL_KEYS))}")
+        name = body.get("name")
+        if not isinstance(name, str) or not name.strip():
+            raise HTTPProblem(422, "a cell needs a name")
+        toml = _setup_toml(body, _device_spec(body.get("gripper"), "gripper"), _device_spec(body.get("vise"), "vise"))
+        sha = hashlib.sha256(toml.encode("utf-8")).hexdigest()
+        folder = store.tmp_dir()
+        try:
+            path = folder / f"{sha[:12]}.toml"
+            path.write_text(toml, encoding="utf-8")
+            try:
+                load_setup(path)
+            except GripselectError as exc:
+                raise HTTPProblem(422, f"cell {name}: " + str(exc).replace(str(path), "cell")) from None
+            store.put_file(path, store.cell_path(sha))
+        finally:
+            import shutil
+
+            shutil.rmtree(folder, ignore_errors=True)
+        with Session() as session:
+            row = session.scalars(select(CellRow).where(CellRow.name == name)).first()
+            if row is None:
+                row = CellRow(name=name, spec=body, setup_toml=toml, sha256=sha)
+                session.add(row)
+            else:
+                row.spec, row.setup_toml, row.sha256 = body, toml, sha
+            session.commit()
+            return {"id": row.id, "name": row.name, "sha256": sha}
+
+    @app.get("/cells", tags=["cells"])
+    def list_cells(who=Depends(reader)):
+        with Session() as session:
+            return [{"id": c.id, "name": c.name, **c.spec} for c in session.scalars(select(CellRow).order_by(CellRow.id))]
+
+    # -- plans
+    @app.post("/plans", tags=["plans"])
+    async def post_plan(request: Request, who=Depends(writer)):
+        """Plan a part revision in a cell: ``{"part": id, "gripper", "vise", "rest_on", "expose": [...],
+        "scoring"}`` or ``{"part", "cell"}``.  202 ``{"id", "status"}``; 200 with the plan when cached."""
+        from starlette.concurrency import run_in_threadpool
+
+        body = await _json_body(request)
+        return await run_in_threadpool(_plan_request, body)
+
+    def _plan_request(body: dict):
+        from ..batch import Settings
+
+        unknown = set(body) - PLAN_KEYS
+        if unknown:
+            raise HTTPProblem(422, f"unknown plan field(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(PLAN_KEYS))}")
+        part_id = body.get("part")
+        if not isinstance(part_id, int) or isinstance(part_id, bool):
+            raise HTTPProblem(422, f"part: expected a part id (an integer, from POST /parts), found {part_id!r}")
+        with Session() as session:
+            part = session.get(PartRow, part_id)
+            if part is None:
+                raise HTTPProblem(404, f"no part {part_id}")
+            q = select(Revision).where(Revision.part_id == part_id)
+            if body.get("revision") is not None:
+                q = q.where(Revision.revision == body["revision"])
+            rev = session.scalars(q.order_by(Revision.revision.desc())).first()
+            if rev is None:
+                raise HTTPProblem(404, f"part {part_id} has no revision {body.get('revision')}")
+            cell = None
+            if body.get("cell") is not None:
+                c = body["cell"]
+                cq = select(CellRow).where(CellRow.id == c if isinstance(c, int) else CellRow.name == c)
+                cell = session.scalars(cq).first()
+                if cell is None:
+                    raise HTTPProblem(404, f"no cell {c!r}")
+        expose = body.get("expose") or []
+        if not isinstance(expose, list) or not all(isinstance(e, str) for e in expose):
+            raise HTTPProblem(422, f"expose: expected a list of entity names like ['S2', 'e5'], found {expose!r}")
+        if body.get("operation") is not None:
+            ops = {o["name"]: o for o in rev.operations}
+            if body["operation"] not in ops:
+                raise HTTPProblem(422, f"operation {body['operation']!r}: part {part.number} revision {rev.revision} "
+                                       f"has the operations {', '.join(map(repr, ops)) or '(none)'}")
+            expose = list(expose) + [e for e in ops[body["operation"]]["expose"] if e not in expose]
+        bad = [e for e in expose if e not in set(rev.entities)]
+        if bad:
+            raise HTTPProblem(422, f"expose: part {part.number} ({rev.filename}) has no entity {', '.join(map(repr, bad))}")
+        if body.get("rest_on") == "all":
+            raise HTTPProblem(422, "rest_on 'all' makes one plan per stable pose; the service makes one plan: give "
+                                   "'auto', a face or a direction")
+        for key, typ in (("rest_on", str), ("scoring", str), ("material", str), ("posing", str)):
+            if body.get(key) is not None and not isinstance(body[key], typ):
+                raise HTTPProblem(422, f"{key}: expected a string, found {body[key]!r}")
+        for key in ("density", "approach_step", "table_clearance"):
+            v = body.get(key)
+            if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool)):
+                raise HTTPProblem(422, f"{key}: expected a number, found {v!r}")
+        if body.get("approach_step") is not None and not 1.0 <= body["approach_step"] <= 180.0:
+            raise HTTPProblem(422, f"approach_step: expected 1 to 180 degrees, found {body['approach_step']!r}")
+        if body.get("table_clearance") is not None and body["table_clearance"] < 0:
+            raise HTTPProblem(422, f"table_clearance: expected at least 0 mm, found {body['table_clearance']!r}")
+        settings = Settings(
+            gripper=_device_spec(body.get("gripper"), "gripper"), vise=_device_spec(body.get("vise"), "vise"),
+            setup=str(store.cell_path(cell.sha256)) if cell is not None else None, rest_on=body.get("rest_on"),
+            expose=tuple(expose), scoring=body.get("scoring") or "default", units=rev.units,
+            material=body.get("material") or rev.material, density=body.get("density"),
+            approach_step=float(body.get("approach_step", 15.0)), table_clearance=float(body.get("table_clearance", 2.0)),
+            geometry=bool(body.get("geometry", True)), posing=body.get("posing") or "auto")
+        if settings.setup is not None and settings.rest_on is None and "rest_on" in cell.spec and cell.spec["rest_on"] == "all":
+            raise HTTPProblem(422, f"cell {cell.name} rests the part on 'all' poses; give rest_on")
+        loaded = settings.validate()  # the CLI's checks of names, numbers and device files (422 on failure)
+        key = hashlib.sha256(json.dumps({"sha256": rev.sha256, "filename": rev.filename,
+                                         "settings": settings.digest(loaded)}, sort_keys=True).encode()).hexdigest()
+        with Session() as session:
+            job, _new = jobs.enqueue(session, kind="plan", revision_id=rev.id, cell_id=cell.id if cell else None,
+                                     request=body, settings=settings.to_dict(), cache_key=key,
+                                     max_attempts=config.max_attempts)
+            if job.status == "done":
+                return JSONResponse(_job_out(job, with_plan=True), status_code=200)
+            return JSONResponse({"id": job.id, "status": job.status}, status_code=202)
+
+    @app.get("/plans", tags=["plans"])
+    def list_plans(status: str | None = None, limit: int = 100, who=Depends(reader)):
+        with Session() as session:
+            q = select(Job).where(Job.kind == "plan")
+            if status is not None:
+                q = q.where(Job.status == status)
+            rows = session.scalars(q.order_by(Job.id.desc()).limit(max(1, min(limit, 1000)))).all()
+            return [_job_out(j, with_plan=False) for j in rows]
+
+    def _plan_job(plan_id: int) -> Job:
+        with Session() as session:
+            job = session.get(Job, plan_id)
+            if job is None or job.kind != "plan":
+                raise HTTPProblem(404, f"no plan {plan_id}")
+            return job
+
+    @app.get("/plans/{plan_id}", tags=["plans"])
+    def get_plan(plan_id: int, who=Depends(reader)):
+        """``{"id", "status", "plan" (gripselect.plan/1 or null), "error"}``."""
+        return _job_out(_plan_job(plan_id), with_plan=True)
+
+    @app.get("/plans/{plan_id}/plan.json", tags=["plans"])
+    def get_plan_json(plan_id: int, who=Depends(reader)):
+        """The plan's JSON, byte for byte what ``gripselect plan --json`` prints."""
+        job = _plan_job(plan_id)
+        if job.status != "done":
+            return _not_ready(job)
+        return Response(job.plan_json, media_type="application/json")
+
+    @app.get("/plans/{plan_id}/moveit.json", tags=["plans"])
+    def get_moveit(plan_id: int, who=Depends(reader)):
+        job = _plan_job(plan_id)
+        if job.status != "done":
+            return _not_ready(job)
+        return FileResponse(store.plan_dir(job.cache_key) / "moveit.json", media_type="application/json")
+
+    def _artifact(plan_id: int, kind: str, filename: str, media: str, html: bool):
+        job = _plan_job(plan_id)
+        if job.status != "done":
+            return _not_ready(job, html)
+        path = store.plan_dir(job.cache_key) / filename
+        if path.exists():
+            return FileResponse(path, media_type=media)
+        with Session() as session:
+            render, _new = jobs.enqueue(session, kind=kind, revision_id=job.revision_id, cell_id=job.cell_id,
+                                        request={"plan": job.id}, settings=job.settings, cache_key=job.cache_key,
+                                        max_attempts=config.max_attempts, parent_id=job.id)
+        if render.status == "failed":
+            return _problem(500, f"drawing plan {plan_id} failed: {render.error}")
+        if render.status == "done" and path.exists():
+            return FileResponse(path, media_type=media)
+        return _not_ready(render, html, what=f"the {filename} of plan {plan_id} is being drawn")
+
+    @app.get("/plans/{plan_id}/report.html", tags=["plans"], response_class=HTMLResponse)
+    def get_report(plan_id: int, who=Depends(reader)):
+        """The 3-D report (self-contained HTML).  Drawn on first request: until then 202 with a page that reloads."""
+        return _artifact(plan_id, "html", "report.html", "text/html", True)
+
+    @app.get("/plans/{plan_id}/plan.png", tags=["plans"])
+    def get_png(plan_id: int, who=Depends(reader)):
+        """A still picture of the selected grip and clamp.  Drawn on first request: until then 202."""
+        return _artifact(plan_id, "png", "plan.png", "image/png", False)
+
+    @app.get("/health", tags=["service"])
+    def health():
+        with Session() as session:
+            counts = dict(session.execute(select(Job.status, func.count()).group_by(Job.status)).all())
+        sup = state.get("supervisor")
+        return {"gripselect": __version__, "jobs": counts, "workers": sup.pids if sup else []}
+
+    # -- the page
+    @app.get("/", response_class=HTMLResponse, include_in_schema=False)
+    def index(request: Request, error: str | None = None):
+        try:
+            _check_token(request, not config.public_read)
+        except HTTPProblem as exc:
+            return templates.TemplateResponse(request, "login.html", {"error": str(exc) if _token_of(request) else None},
+                                              status_code=401 if _token_of(request) else 200)
+        return templates.TemplateResponse(request, "index.html", _page(error))
+
+    def _page(error: str | None) -> dict:
+        from ..batch import _device_data
+        from ..devices import builtin_devices, load_device
+
+        with Session() as session:
+            parts = [_part_out(p, full=True) for p in session.scalars(select(PartRow).order_by(PartRow.id.desc()))]
+            plans = [_job_out(j, with_plan=False) for j in
+                     session.scalars(select(Job).where(Job.kind == "plan").order_by(Job.id.desc()).limit(200))]
+            uploaded = [(r.name, r.kind) for r in session.scalars(select(DeviceRow).order_by(DeviceRow.name))]
+            cells = [c.name for c in session.scalars(select(CellRow).order_by(CellRow.name))]
+        devs = [(n, load_device(n).kind) for n in builtin_devices()] + uploaded
+        return {"parts": parts, "plans": plans, "grippers": [n for n, k in devs if k == "gripper"],
+                "vises": [n for n, k in devs if k == "vise"], "cells": cells, "error": error, "version": __version__,
+                "pending": any(p["status"] in ("queued", "running") for p in plans)}
+
+    @app.post("/login", include_in_schema=False)
+    async def login(request: Request):
+        form = await read_multipart_or_urlencoded(request)
+        token = (form.get("token") or "").strip()
+        with Session() as session:
+            row = session.scalars(select(Token).where(Token.sha256 == hash_token(token))).first() if token else None
+        if row is None or row.revoked:
+            return templates.TemplateResponse(request, "login.html", {"error": "that token is not valid"}, status_code=401)
+        resp = RedirectResponse("/", status_code=303)
+        resp.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        return resp
+
+    async def read_multipart_or_urlencoded(request: Request) -> dict:
+        from urllib.parse import parse_qs
+
+        body = b""
+        async for chunk in request.stream():
+            body += chunk
+            if len(body) > MAX_SMALL:
+                raise HTTPProblem(413, "the form is too large")
+        return {k: v[0] for k, v in parse_qs(body.decode("utf-8", "replace")).items()}
+
+    @app.post("/ui/upload", include_in_schema=False)
+    async def ui_upload(request: Request, who=Depends(writer)):
+        """The page's form: upload a part and plan it."""
+        from starlette.concurrency import run_in_threadpool
+
+        try:
+            up = await read_multipart(request, store, config.max_upload)
+            f = up.fields
+            out = await _store_part(up, f.get("number"), f.get("name"), f.get("material") or None, None, None)
+            body: dict[str, Any] = {"part": out["id"]}
+            if f.get("cell"):
+                body["cell"] = f["cell"]
+            for k in ("gripper", "vise", "rest_on", "scoring"):
+                if f.get(k):
+                    body[k] = f[k]
+            if f.get("expose"):
+                body["expose"] = [e.strip() for e in f["expose"].replace(",", " ").split() if e.strip()]
+            resp = await run_in_threadpool(_plan_request, body)
+        except GripselectError as exc:
+            status = exc.status if isinstance(exc, HTTPProblem) else 422
+            return templates.TemplateResponse(request, "index.html", _page(str(exc)), status_code=status)
+        plan_id = json.loads(resp.body)["id"]
+        return RedirectResponse(f"/#plan-{plan_id}", status_code=303)
+
+    return app
+
+
+# -- helpers -------------------------------------------------------------------------------------
+
+
+async def _json_body(request: Request) -> dict:
+    body = b""
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > MAX_SMALL:
+            raise HTTPProblem(413, f"the JSON body is larger than {MAX_SMALL} bytes")
+    try:
+        doc = json.loads(body or b"null")
+    except ValueError as exc:
+        raise HTTPProblem(400, f"the body is not JSON: {exc}") from None
+    if not isinstance(doc, dict):
+        raise HTTPProblem(422, "expected a JSON object")
+    return doc
+
+
+def _operations(text: str | None) -> list[dict]:
+    if not text:
+        return []
+    try:
+        doc = json.loads(text)
+    except ValueError as exc:
+        raise HTTPProblem(422, f"operations: not JSON ({exc})") from None
+    if not isinstance(doc, list):
+        raise HTTPProblem(422, 'operations: expected a list like [{"name": "deburr top", "expose": ["S2"]}]')
+    out = []
+    for i, op in enumerate(doc):
+        if (not isinstance(op, dict) or not isinstance(op.get("name"), str) or not op["name"]
+                or not isinstance(op.get("expose", []), list) or not all(isinstance(e, str) for e in op.get("expose", []))
+                or set(op) - {"name", "expose"}):
+            raise HTTPProblem(422, f'operations[{i}]: expected {{"name": "…", "expose": ["S2", …]}}, found {op!r}')
+        out.append({"name": op["name"], "expose": list(op.get("expose", []))})
+    return out
+
+
+def _toml_str(s: Any, field: str) -> str:
+    if not isinstance(s, str):
+        raise HTTPProblem(422, f"cell field {field}: expected a string, found {s!r}")
+    return json.dumps(s)
+
+
+def _setup_toml(body: dict, gripper: str | None, vise: str | None) -> str:
+    """The setup file (gripselect --setup format) of a cell."""
+    lines = []
+    if gripper is not None:
+        lines.append(f"gripper = {_toml_str(gripper, 'gripper')}")
+    if vise is not None:
+        lines.append(f"vise = {_toml_str(vise, 'vise')}")
+    lines.append("[part]")
+    if body.get("rest_on") is not None:
+        lines.append(f"rest_on = {_toml_str(body['rest_on'], 'rest_on')}")
+    if body.get("expose") is not None:
+        ex = body["expose"]
+        if not isinstance(ex, list):
+            raise HTTPProblem(422, f"cell field expose: expected a list of entity names, found {ex!r}")
+        lines.append("expose = [" + ", ".join(_toml_str(e, "expose") for e in ex) + "]")
+    for key, unit, toml_key in (("yaw_deg", "deg", "yaw"), ("density", "kg/m3", "density")):
+        v = body.get(key)
+        if v is not None:
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                raise HTTPProblem(422, f"cell field {key}: expected a number, found {v!r}")
+            lines.append(f'{toml_key} = "{float(v)!r} {unit}"')
+    if body.get("position_mm") is not None:
+        pos = body["position_mm"]
+        if not (isinstance(pos, list) and len(pos) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pos)):
+            raise HTTPProblem(422, f"cell field position_mm: expected [x, y] in mm, found {pos!r}")
+        lines.append(f'position = ["{float(pos[0])!r} mm", "{float(pos[1])!r} mm"]')
+    if body.get("material") is not None:
+        lines.append(f"material = {_toml_str(body['material'], 'material')}")
+    if body.get("table") is not None:
+        _toml_str(body["table"], "table")
+    return "\n".join(lines) + "\n"
+
+
+def _revision_out(part: PartRow, rev: Revision, created: bool) -> dict:
+    return {"id": part.id, "number": part.number, "revision": rev.revision, "sha256": rev.sha256,
+            "revision_id": rev.id, "name": part.name, "created": created}
+
+
+def _part_out(p: PartRow, full: bool = False) -> dict:
+    revs = p.revisions
+    out = {"id": p.id, "number": p.number, "name": p.name, "revisions": len(revs),
+           "latest": revs[-1].revision if revs else None}
+    if full:
+        out["revision_list"] = [{"revision": r.revision, "id": r.id, "sha256": r.sha256, "filename": r.filename,
+                                 "format": r.format, "size": r.size, "units": r.summary.get("units"),
+                                 "material": r.material, "operations": r.operations, "created": r.created,
+                                 "entities": r.entities, "summary": r.summary} for r in revs]
+    return out
+
+
+def _job_out(job: Job, with_plan: bool) -> dict:
+    out = {"id": job.id, "status": job.status, "error": job.error, "selection": job.selection,
+           "revision_id": job.revision_id, "cell_id": job.cell_id, "request": job.request,
+           "attempts": job.attempts, "created": job.created, "finished": job.finished}
+    if with_plan:
+        out["plan"] = json.loads(job.plan_json) if job.plan_json else None
+    return out
+
+
+def _not_ready(job: Job, html: bool = False, what: str | None = None):
+    if job.status == "failed":
+        return _problem(409, f"plan {job.id} failed: {job.error}")
+    what = what or f"plan {job.id} is {job.status}"
+    if html:
+        page = (f"<!doctype html><meta charset=utf-8><meta http-equiv=refresh content=1><title>{what}</title>"
+                f"<p>{what}; this page reloads by itself.</p>")
+        return HTMLResponse(page, status_code=202, headers={"Retry-After": "1"})
+    return JSONResponse({"id": job.id, "status": job.status, "detail": what}, status_code=202,
+                        headers={"Retry-After": "1"})

@@ -1,0 +1,404 @@
+"""Worker processes: they claim jobs from the database and plan them, under limits.
+
+Each worker is a process of its own (started by :class:`Supervisor` inside ``gripselect
+serve``), like ``gripselect batch``'s workers and with the same limits: its address space
+is capped with ``RLIMIT_AS`` (``memory_mb``), the kernel kills it when the server dies
+(``PR_SET_PDEATHSIG``), and the supervisor kills it (its process group) when one job
+takes longer than ``timeout_s``; that job fails with the time limit's message.
+
+A job is planned as ``gripselect plan FILE --json`` would plan it: in a folder where the
+stored file is linked under the client's filename, with the same options, through
+:func:`gripselect.plan` and the same JSON writer (:func:`gripselect.report.jsonout.dumps`
+of :func:`~gripselect.report.jsonout.plan_to_dict`).  So the plan's JSON is byte for
+byte the CLI's, timings aside.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+from ..errors import GripselectError, LimitError
+
+__all__ = ["plan_in_folder", "run_job", "worker_main", "Supervisor", "inspect_upload", "inspect_main", "Inspector"]
+
+
+def _cli_error(exc: BaseException) -> str:
+    return f"error: {exc}"
+
+
+def plan_in_folder(store, blob: Path, filename: str, settings: dict):
+    """(Plan, JSON text) of ``settings`` (a batch Settings dict) for the stored file, as the CLI makes it."""
+    from ..batch import Settings
+    from ..limits import Limits
+    from ..planner import plan
+    from ..poses import GraspOptions
+    from ..report.jsonout import dumps, plan_to_dict
+    s = Settings.from_dict(settings)
+    work = store.tmp_dir()
+    link = work / filename
+    os.symlink(blob, link)
+    here = os.getcwd()
+    os.chdir(work)  # the part's source is the bare filename, as `gripselect plan FILE` from its folder
+    try:
+        result = plan(filename, gripper=s.gripper, vise=s.vise, setup=s.setup, rest_on=s.rest_on,
+                      expose=list(s.expose), scoring=s.scoring, units=s.units, solid=None, geometry=s.geometry,
+                      grasp_options=GraspOptions(approach_step_deg=s.approach_step, table_clearance=s.table_clearance),
+                      material=s.material, density=s.density,
+                      limits=Limits.from_env().with_overrides(max_faces=s.max_faces, max_file_mb=s.max_file_mb),
+                      posing=s.posing)
+    finally:
+        os.chdir(here)
+        link.unlink(missing_ok=True)
+        work.rmdir()
+    return result, dumps(plan_to_dict(result))
+
+
+def run_job(store, job: dict) -> dict:
+    """Do one job (a dict of the job's columns): {"status": done|failed, "plan_json", "selection", "error"}."""
+    blob = Path(job["blob"])
+    out_dir = store.plan_dir(job["cache_key"])
+    try:
+        result, text = plan_in_folder(store, blob, job["filename"], job["settings"])
+        if job["kind"] == "plan":
+            from ..report.moveit import moveit_grasps
+
+            store.write_text(out_dir / "moveit.json", json.dumps(moveit_grasps(result), indent=2) + "\n")
+            return {"status": "done", "plan_json": text, "selection": result.selection.status, "error": None}
+        if job["kind"] == "html":
+            from ..report.html import html_report
+
+            store.write_text(out_dir / "report.html", html_report(result))
+        elif job["kind"] == "png":
+            from ..report.html import write_png
+
+            tmp = store.tmp_dir()
+            try:
+                write_png(result, tmp / "plan.png")
+                out_dir.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp / "plan.png", out_dir / "plan.png")
+            finally:
+                for f in tmp.iterdir():
+                    f.unlink()
+                tmp.rmdir()
+        return {"status": "done", "plan_json": None, "selection": result.selection.status, "error": None}
+    except MemoryError:
+        return {"status": "failed", "error": _cli_error(LimitError(
+            "ran out of memory (MemoryError) under the worker's limit of address space")), "restart": True}
+    except GripselectError as exc:
+        return {"status": "failed", "error": _cli_error(exc)}
+    except Exception as exc:  # a bug: say which, keep the worker
+        return {"status": "failed", "error": f"error: internal error: {type(exc).__name__}: {exc}"}
+
+
+def _job_dict(session, job) -> dict:
+    from .db import Revision
+
+    rev = session.get(Revision, job.revision_id)
+    ext = "." + rev.filename.rsplit(".", 1)[-1]
+    return {"id": job.id, "kind": job.kind, "cache_key": job.cache_key, "settings": job.settings,
+            "filename": rev.filename, "sha256": rev.sha256, "ext": ext}
+
+
+def worker_main(config_json: str, parent: int | None = None) -> None:
+    """A worker process: claim, do, finish, until the parent dies or SIGTERM."""
+    from ..batch import _die_with_parent, _set_memory_limit, _warm
+    from . import jobs
+    from .config import ServiceConfig
+    from .db import make_engine, sessionmaker_for
+    from .store import Store
+
+    _die_with_parent(parent)
+    cfg = ServiceConfig.from_dict(json.loads(config_json))
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    _warm(True)
+    store = Store(cfg.data)
+    engine = make_engine(cfg.url)
+    Session = sessionmaker_for(engine)
+    problem = _set_memory_limit(cfg.memory_mb)
+    if problem:
+        sys.stderr.write(f"error: {problem}\n")
+        sys.exit(2)
+    me = f"{socket.gethostname()}:{os.getpid()}:"
+    idle = 0.05
+    while not stop.is_set():
+        if parent is not None and os.getppid() != parent:
+            return
+        owner = me + uuid.uuid4().hex[:12]
+        try:
+            with Session() as session:
+                job = jobs.claim(session, owner, cfg.lease_s)
+                task = _job_dict(session, job) if job is not None else None
+        except Exception as exc:  # the database is away (restarting): wait and try again
+            sys.stderr.write(f"note: cannot claim a job ({type(exc).__name__}: {exc}); retrying\n")
+            time.sleep(1.0)
+            continue
+        if task is None:
+            time.sleep(idle)
+            idle = min(0.5, idle * 1.5)
+            continue
+        idle = 0.05
+        task["blob"] = str(store.blob_path(task["sha256"], task["ext"]))
+        done = threading.Event()
+        beat = threading.Thread(target=_heartbeats, args=(Session, task["id"], owner, cfg.lease_s, done), daemon=True)
+        beat.start()
+        reply = run_job(store, task)
+        done.set()
+        beat.join()
+        _finish(Session, task["id"], owner, reply)
+        if reply.get("restart"):
+            return
+
+
+def _heartbeats(Session, job_id: int, owner: str, lease_s: float, done: threading.Event) -> None:
+    from . import jobs
+
+    while not done.wait(max(0.2, lease_s / 3.0)):
+        try:
+            with Session() as session:
+                if not jobs.heartbeat(session, job_id, owner, lease_s):
+                    return
+        except Exception:
+            pass  # the database is away: the next beat tries again
+
+
+def _finish(Session, job_id: int, owner: str, reply: dict) -> None:
+    from . import jobs
+
+    for attempt in range(60):  # the database may be restarting: keep the result for a minute
+        try:
+            with Session() as session:
+                if reply["status"] == "done":
+                    jobs.complete(session, job_id, owner, reply.get("plan_json"), reply.get("selection"))
+                else:
+                    jobs.fail(session, job_id, owner, reply["error"])
+            return
+        except Exception as exc:
+            sys.stderr.write(f"note: cannot record job {job_id} ({type(exc).__name__}); retrying\n")
+            time.sleep(1.0)
+
+
+# -- the supervisor -----------------------------------------------------------------------------
+
+
+class Supervisor:
+    """Starts ``config.workers`` worker processes, replaces the dead, kills the overdue.
+
+    A worker that dies in a job leaves the job running under its lease; it is claimed again
+    once the lease runs out (at most ``max_attempts`` claims).  A job over the time limit
+    fails with the limit's message (it would take as long again)."""
+
+    def __init__(self, config, Session):
+        self.config = config
+        self.Session = Session
+        self.procs: list[subprocess.Popen | None] = [None] * config.workers
+        self.logs: list[Path] = []
+        self.stop_event = threading.Event()
+        self.thread: threading.Thread | None = None
+        self.host = socket.gethostname()
+
+    def _spawn(self, i: int) -> subprocess.Popen:
+        import gripselect
+
+        from ..batch import _THREAD_VARS
+
+        env = dict(os.environ)
+        for var in _THREAD_VARS:
+            env.setdefault(var, "1")
+        root = str(Path(gripselect.__file__).resolve().parents[1])
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        cfg = json.dumps(self.config.to_dict())
+        code = f"from gripselect.service.worker import worker_main; worker_main({cfg!r}, {os.getpid()!r})"
+        logdir = Path(self.config.data).resolve() / "logs"
+        logdir.mkdir(parents=True, exist_ok=True)
+        with open(logdir / f"worker-{i}.log", "ab") as log:
+            return subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
+                                    stdout=subprocess.DEVNULL, stderr=log, start_new_session=True, close_fds=True)
+
+    def start(self) -> None:
+        for i in range(len(self.procs)):
+            self.procs[i] = self._spawn(i)
+        self.thread = threading.Thread(target=self._loop, name="gripselect-supervisor", daemon=True)
+        self.thread.start()
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.pid for p in self.procs if p is not None]
+
+    def _loop(self) -> None:
+        from sqlalchemy import select
+
+        from .db import Job
+
+        while not self.stop_event.wait(0.25):
+            for i, p in enumerate(self.procs):
+                if p is not None and p.poll() is not None and not self.stop_event.is_set():
+                    self.procs[i] = self._spawn(i)
+            timeout = self.config.timeout_s
+            if not timeout:
+                continue
+            try:
+                with self.Session() as session:
+                    now = time.time()
+                    for i, p in enumerate(self.procs):
+                        if p is None:
+                            continue
+                        prefix = f"{self.host}:{p.pid}:"
+                        late = session.scalars(select(Job).where(
+                            Job.status == "running", Job.lease_owner.startswith(prefix, autoescape=True),
+                            Job.started < now - timeout)).all()
+                        for job in late:
+                            self._kill(p)
+                            from . import jobs
+
+                            msg = LimitError(f"planning took longer than the limit of {timeout:g} s; the worker was killed")
+                            jobs.fail(session, job.id, job.lease_owner, _cli_error(msg))
+            except Exception:
+                pass  # the database is away; the next round tries again
+
+    @staticmethod
+    def _kill(p: subprocess.Popen) -> None:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            p.wait(timeout=10)
+        except Exception:
+            pass
+
+    def stop(self) -> None:
+        """Stop the workers; their running jobs go back to the queue (the attempt does not count)."""
+        from . import jobs
+
+        self.stop_event.set()
+        if self.thread is not None:
+            self.thread.join(timeout=5)
+        for p in self.procs:
+            if p is not None:
+                self._kill(p)
+        try:
+            with self.Session() as session:
+                for p in self.procs:
+                    if p is not None:
+                        jobs.release(session, f"{self.host}:{p.pid}:")
+        except Exception:
+            pass  # the leases run out instead
+
+
+# -- reading uploads in a separate process -------------------------------------------------------
+
+
+def inspect_upload(folder: str, filename: str, units: str | None) -> dict:
+    """Read the upload ``folder/filename`` as ``gripselect inspect`` would: {"summary", "entities"} or {"error"}."""
+    from ..limits import Limits
+    from ..readers import read_part
+    from ..report.jsonout import part_to_dict
+
+    here = os.getcwd()
+    os.chdir(folder)
+    try:
+        part = read_part(filename, units=units, limits=Limits.from_env())
+        return {"summary": part_to_dict(part), "entities": sorted(part.entities)}
+    except MemoryError:
+        return {"error": _cli_error(LimitError("ran out of memory reading the part"))}
+    except GripselectError as exc:
+        return {"error": _cli_error(exc)}
+    except Exception as exc:
+        return {"error": f"error: {filename}: the file could not be read ({type(exc).__name__}: {exc})"}
+    finally:
+        os.chdir(here)
+
+
+def inspect_main(memory_mb: float | None) -> None:
+    """The reader process: one JSON request per line on stdin, one JSON reply per line."""
+    from ..batch import _set_memory_limit, _warm
+
+    out = os.fdopen(os.dup(1), "w", encoding="utf-8")
+    os.dup2(2, 1)  # whatever a library prints goes to stderr, not into the replies
+    _warm(True)
+    problem = _set_memory_limit(memory_mb)
+    for line in sys.stdin:
+        req = json.loads(line)
+        reply = {"error": f"error: {problem}"} if problem else inspect_upload(req["folder"], req["filename"], req["units"])
+        out.write(json.dumps(reply) + "\n")
+        out.flush()
+
+
+class Inspector:
+    """A reader process kept for uploads, so that a reader crash (OCCT on a damaged file)
+    or a runaway read costs that process, not the server: it is replaced."""
+
+    def __init__(self, memory_mb: float | None, timeout_s: float | None):
+        self.memory_mb = memory_mb
+        self.timeout_s = timeout_s
+        self.lock = threading.Lock()
+        self.proc: subprocess.Popen | None = None
+
+    def _start(self) -> subprocess.Popen:
+        import gripselect
+
+        if self.proc is None or self.proc.poll() is not None:
+            env = dict(os.environ)
+            root = str(Path(gripselect.__file__).resolve().parents[1])
+            env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+            code = f"from gripselect.service.worker import inspect_main; inspect_main({self.memory_mb!r})"
+            self.proc = subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                                         start_new_session=True)
+        return self.proc
+
+    def _reset(self) -> None:
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            proc.wait()
+            for f in (proc.stdin, proc.stdout):
+                try:
+                    f.close()
+                except Exception:
+                    pass
+
+    def read(self, folder: Path, filename: str, units: str | None) -> dict:
+        import select
+
+        with self.lock:
+            proc = self._start()
+            try:
+                proc.stdin.write(json.dumps({"folder": str(folder), "filename": filename, "units": units}) + "\n")
+                proc.stdin.flush()
+            except (BrokenPipeError, OSError):
+                self._reset()
+                return {"error": f"error: {filename}: the file reader could not start"}
+            limit = (self.timeout_s or 0) + 120.0 if self.timeout_s else None  # + the reader's start
+            ready, _, _ = select.select([proc.stdout], [], [], limit)
+            if not ready:
+                self._reset()
+                return {"error": _cli_error(LimitError(f"{filename}: reading took longer than {self.timeout_s:g} s"))}
+            line = proc.stdout.readline()
+            if not line:
+                self._reset()
+                return {"error": f"error: {filename}: the file crashed the reader (a damaged file?)"}
+            return json.loads(line)
+
+    def close(self) -> None:
+        with self.lock:
+            if self.proc is not None:
+                try:
+                    self.proc.stdin.close()
+                    self.proc.wait(timeout=5)
+                except Exception:
+                    pass
+            self._reset()
