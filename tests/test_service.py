@@ -1,0 +1,280 @@
+"""The workcell service's API (FastAPI TestClient), on SQLite and on a real PostgreSQL."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+pytest.importorskip("fastapi", reason="the service tests need the [service] extra")
+pytest.importorskip("sqlalchemy", reason="the service tests need the [service] extra")
+
+from fastapi.testclient import TestClient  # noqa: E402
+from service_support import CUBE, CUBE_PLAN, SHAFT, cli, db_args, make_token, pg_or_skip, wait_for  # noqa: E402
+
+from gripselect.service.app import create_app  # noqa: E402
+from gripselect.service.config import ServiceConfig  # noqa: E402
+
+TEST_GRIPPER = Path(__file__).parent / "data" / "test-gripper.toml"
+LIMIT = 256 * 1024
+
+
+@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
+def svc(request, tmp_path_factory):
+    data = tmp_path_factory.mktemp(f"svc-{request.param}") / "data"
+    url = None
+    if request.param == "postgresql":
+        cluster = pg_or_skip()
+        request.addfinalizer(cluster.close)
+        url = cluster.new_database("api")
+    cli("db", "upgrade", *db_args(data, url))
+    token = make_token(data, url)
+    cfg = ServiceConfig(data=data, db=url, workers=1, lease_s=10, max_upload=LIMIT)
+    with TestClient(create_app(cfg)) as client:
+        yield SimpleNamespace(client=client, token=token, auth={"Authorization": f"Bearer {token}"}, data=data,
+                              url=url, backend=request.param)
+
+
+def _upload(svc, path: Path, filename: str | None = None, **fields):
+    with open(path, "rb") as fh:
+        return svc.client.post("/parts", files={"file": (filename or path.name, fh)}, data=fields, headers=svc.auth)
+
+
+def _wait_done(svc, plan_id: int, timeout: float = 120) -> dict:
+    def finished():
+        doc = svc.client.get(f"/plans/{plan_id}", headers=svc.auth).json()
+        return doc if doc["status"] in ("done", "failed") else None
+
+    return wait_for(finished, timeout, what=f"plan {plan_id} to finish")
+
+
+def _stored(svc) -> dict:
+    """What the service holds: its files (by folder) and its rows (by table)."""
+    from sqlalchemy import func, select
+
+    from gripselect.service.db import CellRow, DeviceRow, Job, PartRow, Revision, Token, make_engine
+
+    files = {sub: sorted(str(p.relative_to(svc.data)) for p in (svc.data / sub).rglob("*") if p.is_file())
+             for sub in ("blobs", "devices", "cells", "tmp")}
+    engine = make_engine(svc.url or f"sqlite:///{svc.data.resolve() / 'gripselect.db'}")
+    with engine.connect() as conn:
+        rows = {t.__tablename__: conn.execute(select(func.count()).select_from(t)).scalar()
+                for t in (PartRow, Revision, DeviceRow, CellRow, Job, Token)}
+    engine.dispose()
+    return {"files": files, "rows": rows}
+
+
+def _mask_timings(text: str) -> str:
+    return re.sub(r'"timings_s": \{[^}]*\}', '"timings_s": {}', text)
+
+
+def test_openapi_lists_the_fixed_core(svc):
+    doc = svc.client.get("/openapi.json").json()
+    for path, method in (("/parts", "post"), ("/plans", "post"), ("/plans/{plan_id}", "get"),
+                         ("/plans/{plan_id}/report.html", "get")):
+        assert method in doc["paths"][path], path
+
+
+def test_plan_is_cached_and_byte_identical_to_the_cli(svc, tmp_path):
+    up = _upload(svc, CUBE, number="CUBE-A")
+    assert up.status_code == 201, up.text
+    part = up.json()
+    assert part["revision"] == 1 and part["sha256"] == hashlib.sha256(CUBE.read_bytes()).hexdigest()
+    req = {"part": part["id"], **CUBE_PLAN, "scoring": "seed"}
+    first = svc.client.post("/plans", json=req, headers=svc.auth)
+    assert first.status_code == 202, first.text
+    assert set(first.json()) == {"id", "status"} and first.json()["status"] in ("queued", "running", "done")
+    doc = _wait_done(svc, first.json()["id"])
+    assert doc["status"] == "done", doc["error"]
+    assert doc["plan"]["schema"] == "gripselect.plan/1" and doc["error"] is None
+    sel = doc["plan"]["selection"]
+    assert (sel["status"], sel["clamp"]["candidate"], sel["grip"]["candidate"]) == ("ok", 1, 2)  # the thesis' cube trial
+    jobs_before = _stored(svc)["rows"]["jobs"]
+    again = svc.client.post("/plans", json=req, headers=svc.auth)
+    assert again.status_code == 200 and again.json()["id"] == first.json()["id"]
+    assert again.json()["plan"] == doc["plan"]
+    assert _stored(svc)["rows"]["jobs"] == jobs_before  # nothing planned again
+    # the same inputs through `gripselect plan --json`, from the file's folder
+    shutil.copy(CUBE, tmp_path / "cube.flat")
+    out = cli("plan", "cube.flat", "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
+              "--scoring", "seed", "--json", cwd=tmp_path).stdout
+    served = svc.client.get(f"/plans/{first.json()['id']}/plan.json", headers=svc.auth).text
+    assert '"timings_s"' in served and _mask_timings(served) == _mask_timings(out)
+
+
+def test_revisions_are_content_addressed(svc):
+    a = _upload(svc, CUBE, number="REV-1", name="bracket").json()
+    b = _upload(svc, SHAFT, filename="cube.flat", number="REV-1").json()
+    assert (a["id"], a["revision"]) == (b["id"], 1) or (a["revision"], b["revision"]) == (1, 2)
+    assert b["revision"] == 2 and b["sha256"] == hashlib.sha256(SHAFT.read_bytes()).hexdigest()
+    same = _upload(svc, SHAFT, filename="cube.flat", number="REV-1")
+    assert same.status_code == 200 and same.json()["revision"] == 2  # the same file again: no new revision
+    part = svc.client.get(f"/parts/{a['id']}", headers=svc.auth).json()
+    assert part["name"] == "bracket" and [r["revision"] for r in part["revision_list"]] == [1, 2]
+    assert part["revision_list"][0]["summary"]["counts"]["faces"] == 6
+    for r in part["revision_list"]:
+        blob = svc.data / "blobs" / r["sha256"][:2] / f"{r['sha256']}.flat"
+        assert hashlib.sha256(blob.read_bytes()).hexdigest() == r["sha256"]
+    assert not list(svc.data.rglob("cube.flat"))  # stored by hash, never by the client's name
+
+
+def test_operations_name_their_exposed_entities(svc):
+    ops = json.dumps([{"name": "deburr top", "expose": ["S2"]}])
+    up = _upload(svc, CUBE, number="OPS-1", operations=ops)
+    assert up.status_code == 201, up.text
+    rev = svc.client.get(f"/parts/{up.json()['id']}", headers=svc.auth).json()["revision_list"][0]
+    assert rev["operations"] == [{"name": "deburr top", "expose": ["S2"]}]
+    r = svc.client.post("/plans", json={"part": up.json()["id"], "gripper": "cdws-gripper", "vise": "cdws-vise",
+                                        "rest_on": "f4", "operation": "deburr top", "scoring": "seed"}, headers=svc.auth)
+    doc = _wait_done(svc, r.json()["id"]) if r.status_code == 202 else r.json()
+    assert doc["plan"]["setup"]["expose"] == ["S2"]
+    bad = svc.client.post("/plans", json={"part": up.json()["id"], "vise": "cdws-vise", "operation": "polish"},
+                          headers=svc.auth)
+    assert bad.status_code == 422 and "'polish'" in bad.json()["detail"] and "'deburr top'" in bad.json()["detail"]
+    before = _stored(svc)
+    wrong = _upload(svc, CUBE, number="OPS-2", operations=json.dumps([{"name": "x", "expose": ["S99"]}]))
+    assert wrong.status_code == 422 and "S99" in wrong.json()["detail"]
+    assert _stored(svc) == before
+
+
+def test_uploaded_device_and_cell(svc):
+    r = svc.client.post("/devices", files={"file": ("test-gripper.toml", TEST_GRIPPER.read_bytes())}, headers=svc.auth)
+    assert r.status_code == 201, r.text
+    assert r.json()["kind"] == "gripper" and r.json()["name"] == "test-gripper"
+    names = {d["name"]: d["builtin"] for d in svc.client.get("/devices", headers=svc.auth).json()}
+    assert names["test-gripper"] is False and names["cdws-vise"] is True
+    cell = svc.client.post("/cells", json={"name": "cell-3", "gripper": "test-gripper", "vise": "cdws-vise",
+                                           "rest_on": "f4", "expose": ["S2"], "table": "pallet"}, headers=svc.auth)
+    assert cell.status_code == 201, cell.text
+    part = _upload(svc, CUBE, number="CELL-1").json()
+    r = svc.client.post("/plans", json={"part": part["id"], "cell": "cell-3"}, headers=svc.auth)
+    doc = _wait_done(svc, r.json()["id"]) if r.status_code == 202 else r.json()
+    assert doc["status"] == "done", doc["error"]
+    plan = doc["plan"]
+    assert plan["devices"]["gripper"]["name"] == "test-gripper" and plan["setup"]["expose"] == ["S2"]
+    assert plan["setup"]["resting_faces"] == ["f4"]
+    bad = svc.client.post("/cells", json={"name": "cell-4", "gripper": "no-such"}, headers=svc.auth)
+    assert bad.status_code == 422 and "no-such" in bad.json()["detail"]
+
+
+def test_a_failed_job_keeps_the_cli_error(svc, tmp_path):
+    part = _upload(svc, CUBE, number="FAIL-1").json()
+    r = svc.client.post("/plans", json={"part": part["id"], "vise": "cdws-vise", "rest_on": "f99"}, headers=svc.auth)
+    assert r.status_code == 202
+    doc = _wait_done(svc, r.json()["id"])
+    shutil.copy(CUBE, tmp_path / "cube.flat")
+    p = cli("plan", "cube.flat", "-v", "cdws-vise", "--rest-on", "f99", "--json", cwd=tmp_path, check=False)
+    assert p.returncode == 2
+    assert doc["status"] == "failed" and doc["plan"] is None and doc["error"] == p.stderr.strip()
+    assert svc.client.get(f"/plans/{doc['id']}/report.html", headers=svc.auth).status_code == 409
+
+
+def test_report_picture_and_moveit(svc):
+    part = _upload(svc, CUBE, number="REP-1").json()
+    r = svc.client.post("/plans", json={"part": part["id"], **CUBE_PLAN}, headers=svc.auth)
+    plan_id = r.json()["id"]
+    _wait_done(svc, plan_id)
+
+    def drawn(name):
+        resp = svc.client.get(f"/plans/{plan_id}/{name}", headers=svc.auth)
+        assert resp.status_code in (200, 202), resp.text
+        return resp if resp.status_code == 200 else None
+
+    html = wait_for(lambda: drawn("report.html"), 120, what="the report").text
+    assert html.lstrip().lower().startswith("<!doctype html") and "Cuboid" in html
+    assert not re.search(r'<(script|link|img)[^>]+(src|href)="https?://', html)  # self-contained
+    grasps = svc.client.get(f"/plans/{plan_id}/moveit.json", headers=svc.auth).json()
+    assert grasps["grasps"] and grasps["grasps"][0]["grasp_pose"]["header"]["frame_id"]
+    if svc.backend == "sqlite":  # the picture takes seconds to draw: once is enough
+        png = wait_for(lambda: drawn("plan.png"), 180, what="the picture").content
+        assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("case", ["damaged-step", "oversized", "wrong-token", "no-token", "negative-device",
+                                  "dotdot-filename", "unknown-suffix"])
+def test_bad_input_is_refused_and_nothing_is_stored(svc, tmp_path, case):
+    before = _stored(svc)
+    if case == "damaged-step":
+        bad = tmp_path / "bracket.step"
+        bad.write_text("ISO-10303-21;\nHEADER;\nENDSEC;\nDATA;\n#1=CARTESIAN_POINT('',(0.,0.,0.));\n"
+                       "#2=ADVANCED_FACE('',(#99),#1,.T.);\nENDSEC;\nEND-ISO-10303-21;\n")
+        r = _upload(svc, bad)
+        assert r.status_code == 422 and r.json()["detail"].startswith("error: bracket.step: ")
+    elif case == "oversized":
+        big = tmp_path / "big.stl"
+        big.write_bytes(b"solid x\n" + b" " * (LIMIT + 10))
+        r = _upload(svc, big)
+        assert r.status_code == 413 and "limit" in r.json()["detail"]
+    elif case in ("wrong-token", "no-token"):
+        headers = {"Authorization": "Bearer gs_not-a-token"} if case == "wrong-token" else {}
+        with open(CUBE, "rb") as fh:
+            r = svc.client.post("/parts", files={"file": ("cube.flat", fh)}, headers=headers)
+        assert r.status_code == 401 and "token" in r.json()["detail"]
+        assert svc.client.get("/parts", headers=headers).status_code == 401  # reads are private too
+    elif case == "negative-device":
+        text = TEST_GRIPPER.read_text().replace('name = "test-gripper"', 'name = "bent"').replace(
+            'width = "20 mm"\nheight', 'width = "-20 mm"\nheight', 1)
+        r = svc.client.post("/devices", files={"file": ("bent.toml", text.encode())}, headers=svc.auth)
+        assert r.status_code == 422 and "pad.width" in r.json()["detail"], r.text
+        assert "bent.toml" in r.json()["detail"] and "/tmp" not in r.json()["detail"]
+    elif case == "dotdot-filename":
+        r = _upload(svc, CUBE, filename="../../etc/cube.flat")
+        assert r.status_code == 422 and "'..'" in r.json()["detail"]
+    elif case == "unknown-suffix":
+        r = _upload(svc, CUBE, filename="cube.docx")
+        assert r.status_code == 422 and "unknown file type" in r.json()["detail"]
+    assert _stored(svc) == before
+
+
+def test_plan_requests_are_checked_before_queueing(svc):
+    part = _upload(svc, CUBE, number="CHK-1").json()
+    before = _stored(svc)
+    cases = [({"part": part["id"], "gripper": "no-such-gripper"}, 422, "no-such-gripper"),
+             ({"part": part["id"], "vise": "cdws-vise", "expose": ["S42"]}, 422, "S42"),
+             ({"part": part["id"], "vise": "cdws-vise", "scoring": "best"}, 422, "scoring"),
+             ({"part": part["id"], "vise": "cdws-vise", "colour": "red"}, 422, "colour"),
+             ({"part": 99999, "vise": "cdws-vise"}, 404, "no part 99999"),
+             ({"part": part["id"]}, 422, "gripper, a vise or both")]
+    for body, status, words in cases:
+        r = svc.client.post("/plans", json=body, headers=svc.auth)
+        assert r.status_code == status and words in r.json()["detail"], (body, r.text)
+    assert svc.client.post("/plans", content=b"{not json", headers=svc.auth).status_code == 400
+    assert _stored(svc) == before
+
+
+def test_public_read_and_cors_off(tmp_path):
+    data = tmp_path / "data"
+    cli("db", "upgrade", "--data", str(data))
+    token = make_token(data, None)
+    with TestClient(create_app(ServiceConfig(data=data, workers=0, public_read=True))) as client:
+        assert client.get("/parts").status_code == 200
+        with open(CUBE, "rb") as fh:
+            assert client.post("/parts", files={"file": ("cube.flat", fh)}).status_code == 401
+        with open(CUBE, "rb") as fh:
+            r = client.post("/parts", files={"file": ("cube.flat", fh)}, headers={"Authorization": f"Bearer {token}"})
+        assert r.status_code == 201
+        pre = client.options("/parts", headers={"Origin": "http://example.org", "Access-Control-Request-Method": "GET"})
+        assert "access-control-allow-origin" not in pre.headers
+
+
+def test_an_unmigrated_database_is_refused(tmp_path):
+    from gripselect.service.db import NotMigrated
+
+    with pytest.raises(NotMigrated, match=r"not migrated; run `gripselect db upgrade`"):
+        create_app(ServiceConfig(data=tmp_path / "fresh", workers=0))
+    p = cli("serve", "--data", str(tmp_path / "fresh2"), "--port", "0", check=False)
+    assert p.returncode == 2 and "not migrated" in p.stderr and p.stderr.startswith("error: ")
+    p = cli("token", "create", "--name", "x", "--data", str(tmp_path / "fresh3"), check=False)
+    assert p.returncode == 2 and "gripselect db upgrade" in p.stderr
+    up = cli("db", "upgrade", "--data", str(tmp_path / "fresh3"))
+    assert "migrated the database from empty to" in up.stdout
+    assert "newest schema" in cli("db", "upgrade", "--data", str(tmp_path / "fresh3")).stdout
+    token = cli("token", "create", "--name", "cell-3", "--data", str(tmp_path / "fresh3")).stdout.split()[-1]
+    assert token.startswith("gs_") and len(token) > 30
+    raw = (tmp_path / "fresh3" / "gripselect.db").read_bytes()
+    assert token.encode() not in raw and hashlib.sha256(token.encode()).hexdigest().encode() in raw
