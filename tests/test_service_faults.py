@@ -1,0 +1,156 @@
+"""The service under faults, on real servers (``gripselect serve`` on 127.0.0.1, a free port):
+a worker killed in a job, the server killed and restarted, PostgreSQL restarted, a
+too-large upload sent in chunks."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fastapi", reason="the service tests need the [service] extra")
+pytest.importorskip("httpx", reason="the service tests need the [service] extra")
+
+from service_support import CUBE, Server, cli, db_args, make_token, pg_or_skip, wait_for  # noqa: E402
+
+#: a plan of the cube that takes seconds (every candidate posed, 1° approach steps)
+SLOW = {"gripper": "cdws-gripper", "vise": "cdws-vise", "rest_on": "f4", "posing": "all", "approach_step": 1.0}
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def backend(request, tmp_path):
+    data = tmp_path / "data"
+    url = None
+    if request.param == "postgresql":
+        cluster = pg_or_skip()
+        request.addfinalizer(cluster.close)
+        url = cluster.new_database("faults")
+    else:
+        cluster = None
+    cli("db", "upgrade", *db_args(data, url))
+    token = make_token(data, url)
+    servers: list[Server] = []
+
+    def start(*args: str) -> Server:
+        s = Server(data, url, *args)
+        servers.append(s)
+        s.http.headers["Authorization"] = f"Bearer {token}"
+        return s
+
+    yield {"data": data, "url": url, "start": start, "cluster": cluster, "name": request.param}
+    for s in servers:
+        s.stop()
+
+
+def _jobs(data: Path, url: str | None) -> dict[int, tuple]:
+    """job id → (status, attempts, completions), read from the database itself."""
+    from sqlalchemy import select
+
+    from gripselect.service.db import Job, make_engine
+
+    engine = make_engine(url or f"sqlite:///{data.resolve() / 'gripselect.db'}")
+    with engine.connect() as conn:
+        rows = conn.execute(select(Job.id, Job.status, Job.attempts, Job.completions)).all()
+    engine.dispose()
+    return {r[0]: tuple(r[1:]) for r in rows}
+
+
+def _upload(server: Server, number: str) -> int:
+    with open(CUBE, "rb") as fh:
+        r = server.http.post("/parts", files={"file": ("cube.flat", fh)}, data={"number": number})
+    assert r.status_code in (200, 201), r.text
+    return r.json()["id"]
+
+
+def _status(server: Server, plan_id: int) -> str:
+    return server.http.get(f"/plans/{plan_id}").json()["status"]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ")[-1][0] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_worker_killed_in_a_job_finishes_the_job_once(backend):
+    server = backend["start"]("--workers", "1", "--lease", "2")
+    part = _upload(server, "KILL-W")
+    plan_id = server.http.post("/plans", json={"part": part, **SLOW}).json()["id"]
+    wait_for(lambda: _status(server, plan_id) == "running", 120, step=0.05, what="the job to start")
+    (worker,) = server.workers()
+    os.kill(worker, 9)
+    wait_for(lambda: _status(server, plan_id) == "done", 240, what="the job to be done by a new worker")
+    status, attempts, completions = _jobs(backend["data"], backend["url"])[plan_id]
+    assert (status, attempts, completions) == ("done", 2, 1)
+    assert worker not in server.workers()
+    doc = server.http.get(f"/plans/{plan_id}").json()
+    assert doc["plan"]["selection"]["status"] == "ok" and doc["error"] is None
+
+
+def test_the_server_killed_and_restarted_loses_no_job(backend):
+    server = backend["start"]("--workers", "1", "--lease", "2")
+    part = _upload(server, "KILL-S")
+    ids = [server.http.post("/plans", json={"part": part, **SLOW, "approach_step": step}).json()["id"]
+           for step in (1.0, 2.0, 3.0)]
+    wait_for(lambda: _status(server, ids[0]) == "running", 120, step=0.05, what="the first job to start")
+    workers = server.workers()
+    server.kill9()
+    wait_for(lambda: not any(_alive(w) for w in workers), 30, what="the workers to die with the server")
+    assert {j: s[0] for j, s in _jobs(backend["data"], backend["url"]).items()} == \
+        {ids[0]: "running", ids[1]: "queued", ids[2]: "queued"}
+    again = backend["start"]("--workers", "2", "--lease", "2")
+    wait_for(lambda: all(_status(again, i) == "done" for i in ids), 300, step=0.5, what="every job to be done")
+    jobs = _jobs(backend["data"], backend["url"])
+    assert all(jobs[i][2] == 1 for i in ids), jobs  # each completed exactly once
+    assert jobs[ids[0]][1] == 2 and jobs[ids[1]][1] == jobs[ids[2]][1] == 1
+
+
+def test_postgresql_restarted_under_a_running_server(backend):
+    if backend["name"] != "postgresql":
+        pytest.skip("a PostgreSQL restart: this test is for the PostgreSQL backend")
+    server = backend["start"]("--workers", "1", "--lease", "5")
+    part = _upload(server, "PG-RESTART")
+    first = server.http.post("/plans", json={"part": part, "vise": "cdws-vise", "rest_on": "f4"}).json()["id"]
+    wait_for(lambda: _status(server, first) == "done", 120, what="the first plan")
+    backend["cluster"].restart()
+    # the pool's stale connections are replaced: the next request answers
+    assert server.http.get("/parts").status_code == 200
+    second = server.http.post("/plans", json={"part": part, "gripper": "cdws-gripper", "rest_on": "f4"})
+    assert second.status_code == 202, second.text
+    wait_for(lambda: _status(server, second.json()["id"]) == "done", 120, what="a plan after the restart")
+    assert _jobs(backend["data"], backend["url"])[second.json()["id"]] == ("done", 1, 1)
+
+
+def test_a_chunked_upload_over_the_limit_is_stopped_while_streaming(backend):
+    if backend["name"] != "sqlite":
+        pytest.skip("the upload limit does not depend on the database")
+    server = backend["start"]("--workers", "0", "--max-upload-mb", "0.25")
+    boundary = "gsboundary"
+    sent = {"bytes": 0}
+
+    def body():  # no Content-Length: the server must count while it reads
+        yield (f"--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"big.stl\"\r\n"
+               f"Content-Type: application/octet-stream\r\n\r\n").encode()
+        for _ in range(64):  # 4 MiB in all, far over the limit
+            sent["bytes"] += 65536
+            yield b"x" * 65536
+        yield f"\r\n--{boundary}--\r\n".encode()
+
+    import httpx
+
+    try:
+        r = server.http.post("/parts", content=body(), headers={"Content-Type": f"multipart/form-data; boundary={boundary}"})
+        assert r.status_code == 413 and "upload limit" in r.json()["detail"]
+    except httpx.TransportError:  # the server answered 413 and closed before the client finished sending
+        pass
+    assert server.http.get("/parts").json() == []
+    assert not [p for p in (backend["data"] / "tmp").iterdir()]
+    assert not [p for p in (backend["data"] / "blobs").rglob("*") if p.is_file()]
