@@ -19,11 +19,10 @@ from service_support import CUBE, Server, cli, db_args, make_token, pg_or_skip, 
 SLOW = {"gripper": "cdws-gripper", "vise": "cdws-vise", "rest_on": "f4", "posing": "all", "approach_step": 1.0}
 
 
-@pytest.fixture(params=["sqlite", "postgresql"])
-def backend(request, tmp_path):
+def _backend(request, tmp_path, name: str):
     data = tmp_path / "data"
     url = None
-    if request.param == "postgresql":
+    if name == "postgresql":
         cluster = pg_or_skip()
         request.addfinalizer(cluster.close)
         url = cluster.new_database("faults")
@@ -39,9 +38,24 @@ def backend(request, tmp_path):
         s.http.headers["Authorization"] = f"Bearer {token}"
         return s
 
-    yield {"data": data, "url": url, "start": start, "cluster": cluster, "name": request.param}
+    yield {"data": data, "url": url, "start": start, "cluster": cluster, "name": name}
     for s in servers:
         s.stop()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def backend(request, tmp_path):
+    yield from _backend(request, tmp_path, request.param)
+
+
+@pytest.fixture
+def sqlite_backend(request, tmp_path):
+    yield from _backend(request, tmp_path, "sqlite")
+
+
+@pytest.fixture
+def pg_backend(request, tmp_path):
+    yield from _backend(request, tmp_path, "postgresql")
 
 
 def _jobs(data: Path, url: str | None) -> dict[int, tuple]:
@@ -98,8 +112,9 @@ def test_a_worker_killed_in_a_job_finishes_the_job_once(backend):
 def test_the_server_killed_and_restarted_loses_no_job(backend):
     server = backend["start"]("--workers", "1", "--lease", "2")
     part = _upload(server, "KILL-S")
-    ids = [server.http.post("/plans", json={"part": part, **SLOW, "approach_step": step}).json()["id"]
-           for step in (1.0, 2.0, 3.0)]
+    requests = [{"part": part, **SLOW}, {"part": part, "vise": "cdws-vise", "rest_on": "f4"},
+                {"part": part, "gripper": "cdws-gripper", "rest_on": "f4"}]
+    ids = [server.http.post("/plans", json=r).json()["id"] for r in requests]
     wait_for(lambda: _status(server, ids[0]) == "running", 120, step=0.05, what="the first job to start")
     workers = server.workers()
     server.kill9()
@@ -113,9 +128,8 @@ def test_the_server_killed_and_restarted_loses_no_job(backend):
     assert jobs[ids[0]][1] == 2 and jobs[ids[1]][1] == jobs[ids[2]][1] == 1
 
 
-def test_postgresql_restarted_under_a_running_server(backend):
-    if backend["name"] != "postgresql":
-        pytest.skip("a PostgreSQL restart: this test is for the PostgreSQL backend")
+def test_postgresql_restarted_under_a_running_server(pg_backend):
+    backend = pg_backend
     server = backend["start"]("--workers", "1", "--lease", "5")
     part = _upload(server, "PG-RESTART")
     first = server.http.post("/plans", json={"part": part, "vise": "cdws-vise", "rest_on": "f4"}).json()["id"]
@@ -129,9 +143,8 @@ def test_postgresql_restarted_under_a_running_server(backend):
     assert _jobs(backend["data"], backend["url"])[second.json()["id"]] == ("done", 1, 1)
 
 
-def test_a_chunked_upload_over_the_limit_is_stopped_while_streaming(backend):
-    if backend["name"] != "sqlite":
-        pytest.skip("the upload limit does not depend on the database")
+def test_a_chunked_upload_over_the_limit_is_stopped_while_streaming(sqlite_backend):
+    backend = sqlite_backend
     server = backend["start"]("--workers", "0", "--max-upload-mb", "0.25")
     boundary = "gsboundary"
     sent = {"bytes": 0}
