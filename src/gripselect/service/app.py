@@ -26,7 +26,8 @@ from .. import __version__
 from ..errors import GripselectError
 from . import jobs
 from .config import ServiceConfig
-from .db import CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrated, make_engine, sessionmaker_for
+from .db import (CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrated, is_sqlite, make_engine,
+                 sessionmaker_for)
 from .store import Store, safe_filename
 from .upload import HTTPProblem, read_multipart
 
@@ -59,7 +60,9 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     The workers (``config.workers`` processes) start and stop with the application's lifespan."""
     engine = make_engine(config.url)
     check_migrated(engine)
-    Session = sessionmaker_for(engine)
+    Session = sessionmaker_for(engine)  # transactions that write
+    read_engine = make_engine(config.url, read_only=True) if is_sqlite(config.url) else engine
+    Read = sessionmaker_for(read_engine)  # transactions that only read (see db.make_engine)
     store = Store(config.data)
     templates = Jinja2Templates(directory=str(resources.files("gripselect.service") / "templates"))
     state: dict[str, Any] = {}
@@ -80,6 +83,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
                 sup.stop()
             state["inspector"].close()
             engine.dispose()
+            read_engine.dispose()
 
     # no /docs or /redoc: their pages load scripts from a CDN, and no request leaves the machine
     app = FastAPI(title="gripselect", version=__version__, lifespan=lifespan, docs_url=None, redoc_url=None,
@@ -119,7 +123,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
                 raise HTTPProblem(401, "this needs an API token: send 'Authorization: Bearer <token>' "
                                        "(make one with `gripselect token create --name NAME`)")
             return None
-        with Session() as session:
+        with Read() as session:
             row = session.scalars(select(Token).where(Token.sha256 == hash_token(token))).first()
         if row is None or row.revoked:
             raise HTTPProblem(401, "the API token is not valid (unknown or revoked)")
@@ -208,13 +212,13 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
 
     @app.get("/parts", tags=["parts"])
     def list_parts(who=Depends(reader)):
-        with Session() as session:
+        with Read() as session:
             parts = session.scalars(select(PartRow).order_by(PartRow.id)).all()
             return [_part_out(p) for p in parts]
 
     @app.get("/parts/{part_id}", tags=["parts"])
     def get_part(part_id: int, who=Depends(reader)):
-        with Session() as session:
+        with Read() as session:
             p = session.get(PartRow, part_id)
             if p is None:
                 raise HTTPProblem(404, f"no part {part_id}")
@@ -267,7 +271,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         from ..devices import builtin_devices, load_device
 
         out = [dict(_device_data(load_device(n)), builtin=True) for n in builtin_devices()]
-        with Session() as session:
+        with Read() as session:
             out += [dict(r.summary, builtin=False, sha256=r.sha256) for r in
                     session.scalars(select(DeviceRow).order_by(DeviceRow.id)).all()]
         return out
@@ -282,7 +286,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             raise HTTPProblem(422, f"{kind}: expected a device name, found {name!r}")
         if name in builtin_devices():
             return name
-        with Session() as session:
+        with Read() as session:
             row = session.scalars(select(DeviceRow).where(DeviceRow.name == name)).first()
         if row is None:
             raise HTTPProblem(422, f"{kind}: no device {name!r}: not a built-in ({', '.join(builtin_devices())}) "
@@ -337,7 +341,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
 
     @app.get("/cells", tags=["cells"])
     def list_cells(who=Depends(reader)):
-        with Session() as session:
+        with Read() as session:
             return [{"id": c.id, "name": c.name, **c.spec} for c in session.scalars(select(CellRow).order_by(CellRow.id))]
 
     # -- plans
@@ -359,7 +363,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         part_id = body.get("part")
         if not isinstance(part_id, int) or isinstance(part_id, bool):
             raise HTTPProblem(422, f"part: expected a part id (an integer, from POST /parts), found {part_id!r}")
-        with Session() as session:
+        with Read() as session:
             part = session.get(PartRow, part_id)
             if part is None:
                 raise HTTPProblem(404, f"no part {part_id}")
@@ -414,6 +418,10 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         loaded = settings.validate()  # the CLI's checks of names, numbers and device files (422 on failure)
         key = hashlib.sha256(json.dumps({"sha256": rev.sha256, "filename": rev.filename,
                                          "settings": settings.digest(loaded)}, sort_keys=True).encode()).hexdigest()
+        with Read() as session:  # the cached answer, without taking SQLite's write lock
+            job = jobs.find(session, kind="plan", cache_key=key)
+            if job is not None and job.status == "done":
+                return JSONResponse(_job_out(job, with_plan=True), status_code=200)
         with Session() as session:
             job, _new = jobs.enqueue(session, kind="plan", revision_id=rev.id, cell_id=cell.id if cell else None,
                                      request=body, settings=settings.to_dict(), cache_key=key,
@@ -424,7 +432,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
 
     @app.get("/plans", tags=["plans"])
     def list_plans(status: str | None = None, limit: int = 100, who=Depends(reader)):
-        with Session() as session:
+        with Read() as session:
             q = select(Job).where(Job.kind == "plan")
             if status is not None:
                 q = q.where(Job.status == status)
@@ -432,7 +440,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             return [_job_out(j, with_plan=False) for j in rows]
 
     def _plan_job(plan_id: int) -> Job:
-        with Session() as session:
+        with Read() as session:
             job = session.get(Job, plan_id)
             if job is None or job.kind != "plan":
                 raise HTTPProblem(404, f"no plan {plan_id}")
@@ -487,7 +495,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
 
     @app.get("/health", tags=["service"])
     def health():
-        with Session() as session:
+        with Read() as session:
             counts = dict(session.execute(select(Job.status, func.count()).group_by(Job.status)).all())
         sup = state.get("supervisor")
         return {"gripselect": __version__, "jobs": counts, "workers": sup.pids if sup else []}
@@ -506,7 +514,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         from ..batch import _device_data
         from ..devices import builtin_devices, load_device
 
-        with Session() as session:
+        with Read() as session:
             parts = [_part_out(p, full=True) for p in session.scalars(select(PartRow).order_by(PartRow.id.desc()))]
             plans = [_job_out(j, with_plan=False) for j in
                      session.scalars(select(Job).where(Job.kind == "plan").order_by(Job.id.desc()).limit(200))]
@@ -521,7 +529,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     async def login(request: Request):
         form = await read_multipart_or_urlencoded(request)
         token = (form.get("token") or "").strip()
-        with Session() as session:
+        with Read() as session:
             row = session.scalars(select(Token).where(Token.sha256 == hash_token(token))).first() if token else None
         if row is None or row.revoked:
             return templates.TemplateResponse(request, "login.html", {"error": "that token is not valid"}, status_code=401)

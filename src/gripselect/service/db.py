@@ -20,7 +20,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship,
 from ..errors import GripselectError
 
 __all__ = ["Base", "PartRow", "Revision", "DeviceRow", "CellRow", "Job", "Token", "make_engine", "sessionmaker_for",
-           "upgrade", "check_migrated", "NotMigrated", "JOB_STATUSES"]
+           "upgrade", "check_migrated", "NotMigrated", "JOB_STATUSES", "is_sqlite"]
 
 #: every status of a job
 JOB_STATUSES = ("queued", "running", "done", "failed")
@@ -139,18 +139,27 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
     cur.close()
 
 
-def make_engine(url: str) -> Engine:
+def is_sqlite(url: str) -> bool:
+    return url.startswith("sqlite")
+
+
+def make_engine(url: str, *, read_only: bool = False) -> Engine:
     """An engine for ``url``: SQLite in WAL mode with a long busy timeout (many processes
-    write one file), PostgreSQL with pre-ping (reconnects after a server restart)."""
-    if url.startswith("sqlite"):
+    write one file), PostgreSQL with pre-ping (reconnects after a server restart).
+
+    On SQLite every transaction of the normal engine takes the write lock when it starts
+    (``BEGIN IMMEDIATE``): one writer at a time, waiting instead of failing when a read
+    turns into a write.  ``read_only``: an engine for transactions that only read
+    (plain ``BEGIN``): in WAL mode they read a snapshot and never wait for a writer, so
+    reads (tokens, cached plans, listings) do not queue behind the workers' claims."""
+    if is_sqlite(url):
         path = url.split("///", 1)[-1]
         if path and path != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
         engine = create_engine(url, connect_args={"timeout": 30, "check_same_thread": False}, pool_pre_ping=True)
         event.listen(engine, "connect", _sqlite_pragmas)
-        # every transaction takes SQLite's write lock when it starts: one writer at a time,
-        # waiting (busy_timeout) instead of failing when a read turns into a write
-        event.listen(engine, "begin", lambda conn: conn.exec_driver_sql("BEGIN IMMEDIATE"))
+        begin = "BEGIN" if read_only else "BEGIN IMMEDIATE"
+        event.listen(engine, "begin", lambda conn: conn.exec_driver_sql(begin))
         return engine
     return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
 

@@ -22,14 +22,31 @@ from sqlalchemy.exc import IntegrityError
 
 from .db import Job
 
-__all__ = ["enqueue", "claim", "heartbeat", "complete", "fail", "release", "expire"]
+__all__ = ["find", "claimable", "enqueue", "claim", "heartbeat", "complete", "fail", "release", "expire"]
+
+
+def _dedupe(kind: str, cache_key: str) -> str:
+    return cache_key if kind == "plan" else f"{kind}:{cache_key}"
+
+
+def find(session, *, kind: str, cache_key: str) -> Job | None:
+    """The queued, running or done job of this kind and key, if there is one (a read)."""
+    return session.scalars(select(Job).where(Job.dedupe == _dedupe(kind, cache_key))).first()
+
+
+def claimable(session, now: float | None = None) -> bool:
+    """Whether a job waits to be claimed (a read: idle workers ask this before they take
+    the write lock to claim)."""
+    now = time.time() if now is None else now
+    q = select(Job.id).where(or_(Job.status == "queued", and_(Job.status == "running", Job.lease_until < now))).limit(1)
+    return session.execute(q).first() is not None
 
 
 def enqueue(session, *, kind: str, revision_id: int, cell_id: int | None, request: dict, settings: dict,
             cache_key: str, max_attempts: int, parent_id: int | None = None) -> tuple[Job, bool]:
     """(the job for this key, whether it is new): a queued, running or done job with the
     same key is returned instead of a second one."""
-    dedupe = cache_key if kind == "plan" else f"{kind}:{cache_key}"
+    dedupe = _dedupe(kind, cache_key)
     existing = session.scalars(select(Job).where(Job.dedupe == dedupe)).first()
     if existing is not None:
         return existing, False

@@ -113,7 +113,7 @@ def worker_main(config_json: str, parent: int | None = None) -> None:
     from ..batch import _die_with_parent, _set_memory_limit, _warm
     from . import jobs
     from .config import ServiceConfig
-    from .db import make_engine, sessionmaker_for
+    from .db import is_sqlite, make_engine, sessionmaker_for
     from .store import Store
 
     _die_with_parent(parent)
@@ -124,6 +124,7 @@ def worker_main(config_json: str, parent: int | None = None) -> None:
     store = Store(cfg.data)
     engine = make_engine(cfg.url)
     Session = sessionmaker_for(engine)
+    Read = sessionmaker_for(make_engine(cfg.url, read_only=True)) if is_sqlite(cfg.url) else Session
     problem = _set_memory_limit(cfg.memory_mb)
     if problem:
         sys.stderr.write(f"error: {problem}\n")
@@ -135,9 +136,13 @@ def worker_main(config_json: str, parent: int | None = None) -> None:
             return
         owner = me + uuid.uuid4().hex[:12]
         try:
-            with Session() as session:
-                job = jobs.claim(session, owner, cfg.lease_s)
-                task = _job_dict(session, job) if job is not None else None
+            with Read() as session:  # idle: look without taking SQLite's write lock
+                waiting = jobs.claimable(session)
+            task = None
+            if waiting:
+                with Session() as session:
+                    job = jobs.claim(session, owner, cfg.lease_s)
+                    task = _job_dict(session, job) if job is not None else None
         except Exception as exc:  # the database is away (restarting): wait and try again
             sys.stderr.write(f"note: cannot claim a job ({type(exc).__name__}: {exc}); retrying\n")
             time.sleep(1.0)
