@@ -167,3 +167,37 @@ def test_a_chunked_upload_over_the_limit_is_stopped_while_streaming(sqlite_backe
     assert server.http.get("/parts").json() == []
     assert not [p for p in (backend["data"] / "tmp").iterdir()]
     assert not [p for p in (backend["data"] / "blobs").rglob("*") if p.is_file()]
+
+
+def test_a_dask_scheduler_plans_the_jobs(sqlite_backend):
+    distributed = pytest.importorskip("distributed", reason="--scheduler needs dask.distributed")
+    from service_support import free_port
+
+    from gripselect.errors import UsageError
+    from gripselect.service.worker import check_scheduler
+
+    with pytest.raises(UsageError, match="cannot connect to the dask scheduler at tcp://127.0.0.1:"):
+        check_scheduler(f"tcp://127.0.0.1:{free_port()}", timeout_s=1.0)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp://",
+                                  host="127.0.0.1", dashboard_address=None, silence_logs=50) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        server = sqlite_backend["start"]("--workers", "2", "--scheduler", cluster.scheduler_address, "--timeout", "120")
+        assert server.http.get("/health").json()["scheduler"] == cluster.scheduler_address
+        part = _upload(server, "DASK-1")
+        good = server.http.post("/plans", json={"part": part, "gripper": "cdws-gripper", "vise": "cdws-vise",
+                                                "rest_on": "f4", "expose": ["S2"], "scoring": "seed"}).json()["id"]
+        bad = server.http.post("/plans", json={"part": part, "vise": "cdws-vise", "rest_on": "f99"}).json()["id"]
+        wait_for(lambda: {_status(server, good), _status(server, bad)} <= {"done", "failed"}, 180, step=0.25,
+                 what="both plans on the cluster")
+        with distributed.Client(cluster.scheduler_address) as client:
+            assert len(client.scheduler_info()["workers"]) == 1
+        prefix = cluster.scheduler.task_prefixes.get("gripselect-job")  # the jobs ran as dask tasks
+        assert prefix is not None and sum(prefix.state_counts.values()) >= 2, dict(cluster.scheduler.task_prefixes)
+    doc = server.http.get(f"/plans/{good}").json()
+    sel = doc["plan"]["selection"]
+    assert doc["status"] == "done" and (sel["status"], sel["clamp"]["candidate"], sel["grip"]["candidate"]) == ("ok", 1, 2)
+    failed = server.http.get(f"/plans/{bad}").json()
+    assert failed["status"] == "failed" and failed["error"].startswith("error: ") and "f99" in failed["error"]
+    jobs = _jobs(sqlite_backend["data"], None)
+    assert jobs[good] == ("done", 1, 1) and jobs[bad][0] == "failed"
+    assert server.http.get(f"/plans/{good}/moveit.json").json()["grasps"]

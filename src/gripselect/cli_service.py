@@ -53,6 +53,7 @@ def serve(
     public_read: bool = typer.Option(False, "--public-read", help="Allow reads without a token (writes always need one)."),
     cors: List[str] = typer.Option([], "--cors-origin", help="Allow this origin by CORS (repeat; default: CORS off)."),
     max_upload_mb: float = typer.Option(64.0, "--max-upload-mb", min=0.001, help="Largest upload, MiB."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Plan on a dask.distributed cluster (its scheduler, tcp://HOST:PORT) instead of local workers; --workers is then the jobs in flight on it. Its machines must see --data at the same path."),
 ) -> None:
     """Run the workcell service: parts, devices, cells and plans behind an HTTP API, and a page at /."""
     try:
@@ -63,7 +64,13 @@ def serve(
 
         cfg = _config(data, db, workers=workers, timeout_s=timeout or None, memory_mb=memory_limit or None,
                       lease_s=lease, max_attempts=retries, public_read=public_read, cors_origins=tuple(cors),
-                      max_upload=int(max_upload_mb * 1024 * 1024))
+                      max_upload=int(max_upload_mb * 1024 * 1024), scheduler=scheduler or None)
+        if cfg.scheduler:
+            from .service.worker import check_scheduler
+
+            if cfg.workers < 1:
+                raise UsageError("--scheduler needs --workers of at least 1 (the jobs in flight on the cluster)")
+            check_scheduler(cfg.scheduler)
         app = create_app(cfg)
     except GripselectError as exc:
         _fail(str(exc))

@@ -498,7 +498,8 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         with Read() as session:
             counts = dict(session.execute(select(Job.status, func.count()).group_by(Job.status)).all())
         sup = state.get("supervisor")
-        return {"gripselect": __version__, "jobs": counts, "workers": sup.pids if sup else []}
+        return {"gripselect": __version__, "jobs": counts, "workers": sup.pids if sup else [],
+                "scheduler": config.scheduler}
 
     # -- the page
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)

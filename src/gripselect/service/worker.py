@@ -6,6 +6,12 @@ is capped with ``RLIMIT_AS`` (``memory_mb``), the kernel kills it when the serve
 (``PR_SET_PDEATHSIG``), and the supervisor kills it (its process group) when one job
 takes longer than ``timeout_s``; that job fails with the time limit's message.
 
+With a dask.distributed scheduler (``gripselect serve --scheduler``) one dispatcher
+process (:func:`dask_main`) takes the workers' place: it claims up to ``workers`` jobs,
+holds their leases, and runs each as a dask task that does the job in a process of its
+own next to the dask worker (:func:`dask_job`), under the same limits.  The cluster's
+machines must see the data directory at the same path.
+
 A job is planned as ``gripselect plan FILE --json`` would plan it: in a folder where the
 stored file is linked under the client's filename, with the same options, through
 :func:`gripselect.plan` and the same JSON writer (:func:`gripselect.report.jsonout.dumps`
@@ -28,7 +34,8 @@ from pathlib import Path
 
 from ..errors import GripselectError, LimitError
 
-__all__ = ["plan_in_folder", "run_job", "worker_main", "Supervisor", "inspect_upload", "inspect_main", "Inspector"]
+__all__ = ["plan_in_folder", "run_job", "worker_main", "Supervisor", "inspect_upload", "inspect_main", "Inspector",
+           "check_scheduler", "dask_main", "dask_job", "job_main"]
 
 
 def _cli_error(exc: BaseException) -> str:
@@ -205,7 +212,8 @@ class Supervisor:
     def __init__(self, config, Session):
         self.config = config
         self.Session = Session
-        self.procs: list[subprocess.Popen | None] = [None] * config.workers
+        # with a dask scheduler: one dispatcher process (config.workers jobs in flight on the cluster)
+        self.procs: list[subprocess.Popen | None] = [None] * (1 if config.scheduler else config.workers)
         self.logs: list[Path] = []
         self.stop_event = threading.Event()
         self.thread: threading.Thread | None = None
@@ -222,7 +230,8 @@ class Supervisor:
         root = str(Path(gripselect.__file__).resolve().parents[1])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         cfg = json.dumps(self.config.to_dict())
-        code = f"from gripselect.service.worker import worker_main; worker_main({cfg!r}, {os.getpid()!r})"
+        main = "dask_main" if self.config.scheduler else "worker_main"
+        code = f"from gripselect.service.worker import {main}; {main}({cfg!r}, {os.getpid()!r})"
         logdir = Path(self.config.data).resolve() / "logs"
         logdir.mkdir(parents=True, exist_ok=True)
         with open(logdir / f"worker-{i}.log", "ab") as log:
@@ -249,7 +258,7 @@ class Supervisor:
                 if p is not None and p.poll() is not None and not self.stop_event.is_set():
                     self.procs[i] = self._spawn(i)
             timeout = self.config.timeout_s
-            if not timeout:
+            if not timeout or self.config.scheduler:  # on a cluster, each dask task keeps the time limit
                 continue
             try:
                 with self.Session() as session:
@@ -407,3 +416,153 @@ class Inspector:
                 except Exception:
                     pass
             self._reset()
+
+
+# -- a dask.distributed cluster as the workers (gripselect serve --scheduler) --------------------
+
+
+def check_scheduler(address: str, timeout_s: float = 10.0) -> None:
+    """UsageError unless dask.distributed is installed and a scheduler answers at ``address``."""
+    from ..errors import UsageError
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    try:
+        client = Client(address, timeout=f"{timeout_s}s")
+    except Exception as exc:
+        raise UsageError(f"cannot connect to the dask scheduler at {address}: {type(exc).__name__}: {exc}") from None
+    client.close()
+
+
+def job_main(memory_mb: float | None) -> None:
+    """A one-job process next to a dask worker: a job (JSON) on stdin, its reply (JSON) on stdout."""
+    from ..batch import _set_memory_limit
+    from .store import Store
+
+    out = os.fdopen(os.dup(1), "w", encoding="utf-8")
+    os.dup2(2, 1)  # whatever a library prints goes to stderr, not into the reply
+    task = json.loads(sys.stdin.read())
+    problem = _set_memory_limit(memory_mb)
+    reply = {"status": "failed", "error": f"error: {problem}"} if problem else run_job(Store(task["data"]), task)
+    out.write(json.dumps(reply) + "\n")
+    out.flush()
+
+
+def dask_job(task: dict, timeout_s: float | None, memory_mb: float | None) -> dict:
+    """A dask task: do one job in a process of its own, under the time and memory limits
+    (a crash or a runaway job costs that process, never the dask worker)."""
+    import gripselect
+
+    env = dict(os.environ)
+    root = str(Path(gripselect.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    code = f"from gripselect.service.worker import job_main; job_main({memory_mb!r})"
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(json.dumps(task), timeout=timeout_s or None)
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.communicate()
+        msg = LimitError(f"planning took longer than the limit of {timeout_s:g} s; the worker was killed")
+        return {"status": "failed", "error": _cli_error(msg)}
+    if proc.returncode != 0 or not out.strip():
+        from ..batch import _signal_name
+
+        last = " | ".join(err.strip().splitlines()[-3:])
+        return {"status": "retry", "error": f"error: the job's process died ({_signal_name(proc.returncode)}) on "
+                                            f"{socket.gethostname()}" + (f": {last}" if last else "")}
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def dask_main(config_json: str, parent: int | None = None) -> None:
+    """The dispatcher of ``--scheduler``: claim up to ``workers`` jobs, run each as a dask
+    task, renew their leases while they run, finish them as they end.  It holds the leases,
+    so if it dies its jobs are claimed again when the leases run out."""
+    from distributed import Client
+
+    from ..batch import _die_with_parent
+    from . import jobs
+    from .config import ServiceConfig
+    from .db import is_sqlite, make_engine, sessionmaker_for
+    from .store import Store
+
+    _die_with_parent(parent)
+    cfg = ServiceConfig.from_dict(json.loads(config_json))
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    store = Store(cfg.data)
+    Session = sessionmaker_for(make_engine(cfg.url))
+    Read = sessionmaker_for(make_engine(cfg.url, read_only=True)) if is_sqlite(cfg.url) else Session
+    client = Client(cfg.scheduler, timeout="30s")
+    capacity = max(1, cfg.workers)
+    me = f"{socket.gethostname()}:{os.getpid()}:"
+    running: dict = {}  # future -> (job id, owner)
+    last_beat = time.monotonic()
+    try:
+        while not stop.is_set():
+            if parent is not None and os.getppid() != parent:
+                return
+            try:
+                while len(running) < capacity:
+                    with Read() as session:
+                        if not jobs.claimable(session):
+                            break
+                    owner = me + uuid.uuid4().hex[:12]
+                    with Session() as session:
+                        job = jobs.claim(session, owner, cfg.lease_s)
+                        task = _job_dict(session, job) if job is not None else None
+                    if task is None:
+                        break
+                    task["blob"] = str(store.blob_path(task["sha256"], task["ext"]))
+                    task["data"] = str(store.root)
+                    fut = client.submit(dask_job, task, cfg.timeout_s, cfg.memory_mb, pure=False, retries=0,
+                                        key=f"gripselect-job-{task['id']}-{owner.rsplit(':', 1)[-1]}")
+                    running[fut] = (task["id"], owner)
+                if time.monotonic() - last_beat > max(0.2, cfg.lease_s / 3.0):
+                    with Session() as session:
+                        for job_id, owner in list(running.values()):
+                            jobs.heartbeat(session, job_id, owner, cfg.lease_s)
+                    last_beat = time.monotonic()
+            except Exception as exc:  # the database is away (restarting): try again
+                sys.stderr.write(f"note: cannot claim or renew jobs ({type(exc).__name__}: {exc}); retrying\n")
+                time.sleep(1.0)
+            if not running:
+                time.sleep(0.25)
+                continue
+            done = [f for f in running if f.done()]
+            if not done:
+                time.sleep(0.1)
+            for fut in done:
+                job_id, owner = running.pop(fut)
+                try:
+                    reply = fut.result()
+                except Exception as exc:  # the dask worker was lost, or the task could not run
+                    reply = {"status": "retry", "error": f"error: the dask task failed ({type(exc).__name__}: {exc})"}
+                fut.release()
+                if reply["status"] == "retry":
+                    _retry(Session, job_id, owner, reply["error"])
+                else:
+                    _finish(Session, job_id, owner, reply)
+    finally:
+        for fut in running:
+            fut.cancel()
+        client.close()
+
+
+def _retry(Session, job_id: int, owner: str, error: str) -> None:
+    """Queue the job again (if attempts remain; else it fails with ``error``)."""
+    from . import jobs
+
+    for attempt in range(60):
+        try:
+            with Session() as session:
+                jobs.fail(session, job_id, owner, error, retry=True)
+            return
+        except Exception:
+            time.sleep(1.0)
