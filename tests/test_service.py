@@ -231,6 +231,18 @@ def test_bad_input_is_refused_and_nothing_is_stored(svc, tmp_path, case):
     assert _stored(svc) == before
 
 
+def test_the_page_lists_parts_and_plans_escaped(svc):
+    up = _upload(svc, CUBE, number="<script>alert(1)</script>")
+    assert up.status_code == 201, up.text
+    r = svc.client.post("/plans", json={"part": up.json()["id"], "vise": "cdws-vise", "rest_on": "f4"}, headers=svc.auth)
+    page = svc.client.get("/", headers=svc.auth)
+    assert page.status_code == 200 and "<script>alert(1)" not in page.text
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; r1 (cube.flat)" in page.text  # the plan's part and revision
+    assert f'id="plan-{r.json()["id"]}"' in page.text
+    long = _upload(svc, CUBE, number="x" * 201)
+    assert long.status_code == 422 and "number: at most 200" in long.json()["detail"]
+
+
 def test_plan_requests_are_checked_before_queueing(svc):
     part = _upload(svc, CUBE, number="CHK-1").json()
     before = _stored(svc)

@@ -148,6 +148,9 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             fmt = format_of(up.filename)
             if up.size == 0:
                 raise HTTPProblem(422, f"{up.filename}: the file is empty")
+            for field, value in (("number", number), ("name", name)):
+                if value is not None and len(value) > 200:
+                    raise HTTPProblem(422, f"{field}: at most 200 characters, found {len(value)}")
             operations = _operations(operations_text)
             if material is not None:
                 from ..devices import MATERIALS
@@ -521,6 +524,9 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
                      session.scalars(select(Job).where(Job.kind == "plan").order_by(Job.id.desc()).limit(200))]
             uploaded = [(r.name, r.kind) for r in session.scalars(select(DeviceRow).order_by(DeviceRow.name))]
             cells = [c.name for c in session.scalars(select(CellRow).order_by(CellRow.name))]
+        revs = {r["id"]: f"{p['number']} r{r['revision']} ({r['filename']})" for p in parts for r in p["revision_list"]}
+        for p in plans:
+            p["part_label"] = revs.get(p["revision_id"], f"revision {p['revision_id']}")
         devs = [(n, load_device(n).kind) for n in builtin_devices()] + uploaded
         return {"parts": parts, "plans": plans, "grippers": [n for n, k in devs if k == "gripper"],
                 "vises": [n for n, k in devs if k == "vise"], "cells": cells, "error": error, "version": __version__,
