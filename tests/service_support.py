@@ -41,9 +41,23 @@ def db_args(data: Path, url: str | None) -> list[str]:
     return ["--data", str(data)] + (["--db", url] if url else [])
 
 
+def sqlite_url(data: Path) -> str:
+    return f"sqlite:///{(Path(data).resolve() / 'gripselect.db').as_posix()}"
+
+
+def migrate(data: Path, url: str | None) -> None:
+    """What `gripselect db upgrade --data DATA [--db URL]` does, in this process (quicker;
+    the command itself is tested in test_service.py)."""
+    from gripselect.service.db import upgrade
+
+    upgrade(url or sqlite_url(data))
+
+
 def make_token(data: Path, url: str | None, name: str = "tests") -> str:
-    out = cli("token", "create", "--name", name, *db_args(data, url)).stdout
-    return out.split()[-1]
+    """What `gripselect token create` does, in this process."""
+    from gripselect.service.app import create_token
+
+    return create_token(url or sqlite_url(data), name)
 
 
 def free_port() -> int:
@@ -158,9 +172,12 @@ class PgCluster:
         self._run("pg_ctl", "-D", str(self.dir / "data"), "-w", "-m", "fast", "-l", str(self.dir / "log"), "-o",
                   f"-p {self.port} -k {self.dir} -c listen_addresses=127.0.0.1 -c fsync=off", "restart")
 
-    def new_database(self, name: str) -> str:
+    def new_database(self, prefix: str) -> str:
+        import uuid
+
         import psycopg
 
+        name = f"{prefix}_{uuid.uuid4().hex[:8]}"
         with psycopg.connect(f"host=127.0.0.1 port={self.port} user=gs dbname=postgres", autocommit=True) as conn:
             conn.execute(f'CREATE DATABASE "{name}"')
         return f"postgresql+psycopg://gs@127.0.0.1:{self.port}/{name}"
@@ -173,11 +190,21 @@ class PgCluster:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
+_SHARED: list[PgCluster] = []
+
+
 def pg_or_skip() -> PgCluster:
+    """The test session's throw-away cluster (started once, removed at exit); each test
+    makes its own database in it (:meth:`PgCluster.new_database`)."""
     if pg_bin() is None:
         msg = "PostgreSQL tests skipped: no /usr/lib/postgresql/*/bin/initdb (apt-get install postgresql; make test does)"
         print(msg)
         pytest.skip(msg)
     if os.geteuid() == 0 and shutil.which("runuser") is None:
         pytest.skip("PostgreSQL tests skipped: running as root without runuser to become the postgres user")
-    return PgCluster()
+    if not _SHARED:
+        import atexit
+
+        _SHARED.append(PgCluster())
+        atexit.register(_SHARED[0].close)
+    return _SHARED[0]

@@ -15,7 +15,7 @@ pytest.importorskip("fastapi", reason="the service tests need the [service] extr
 pytest.importorskip("sqlalchemy", reason="the service tests need the [service] extra")
 
 from fastapi.testclient import TestClient  # noqa: E402
-from service_support import CUBE, CUBE_PLAN, SHAFT, cli, db_args, make_token, pg_or_skip, wait_for  # noqa: E402
+from service_support import CUBE, CUBE_PLAN, SHAFT, cli, make_token, migrate, pg_or_skip, wait_for  # noqa: E402
 
 from gripselect.service.app import create_app  # noqa: E402
 from gripselect.service.config import ServiceConfig  # noqa: E402
@@ -30,9 +30,8 @@ def svc(request, tmp_path_factory):
     url = None
     if request.param == "postgresql":
         cluster = pg_or_skip()
-        request.addfinalizer(cluster.close)
         url = cluster.new_database("api")
-    cli("db", "upgrade", *db_args(data, url))
+    migrate(data, url)
     token = make_token(data, url)
     cfg = ServiceConfig(data=data, db=url, workers=1, lease_s=10, max_upload=LIMIT)
     with TestClient(create_app(cfg)) as client:
@@ -261,7 +260,7 @@ def test_plan_requests_are_checked_before_queueing(svc):
 
 def test_public_read_and_cors_off(tmp_path):
     data = tmp_path / "data"
-    cli("db", "upgrade", "--data", str(data))
+    migrate(data, None)
     token = make_token(data, None)
     with TestClient(create_app(ServiceConfig(data=data, workers=0, public_read=True))) as client:
         assert client.get("/parts").status_code == 200
@@ -286,6 +285,9 @@ def test_an_unmigrated_database_is_refused(tmp_path):
     up = cli("db", "upgrade", "--data", str(tmp_path / "fresh3"))
     assert "migrated the database from empty to" in up.stdout
     assert "newest schema" in cli("db", "upgrade", "--data", str(tmp_path / "fresh3")).stdout
+    other = f"sqlite:///{tmp_path / 'other.db'}"  # --db takes a URL
+    assert "migrated the database from empty to" in cli("db", "upgrade", "--db", other, "--data", str(tmp_path / "d")).stdout
+    assert (tmp_path / "other.db").exists() and not (tmp_path / "d" / "gripselect.db").exists()
     token = cli("token", "create", "--name", "cell-3", "--data", str(tmp_path / "fresh3")).stdout.split()[-1]
     assert token.startswith("gs_") and len(token) > 30
     raw = (tmp_path / "fresh3" / "gripselect.db").read_bytes()

@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("fastapi", reason="the service tests need the [service] extra")
 playwright_api = pytest.importorskip("playwright.sync_api", reason="the browser test needs playwright (the [service] extra)")
 
-from service_support import CUBE, Server, cli, make_token  # noqa: E402
+from service_support import CUBE, Server, make_token, migrate  # noqa: E402
 
 
 def _chromium() -> str:
@@ -25,7 +25,7 @@ def _chromium() -> str:
 def test_upload_plan_and_open_the_report_in_chromium(tmp_path):
     exe = _chromium()
     data = tmp_path / "data"
-    cli("db", "upgrade", "--data", str(data))
+    migrate(data, None)
     token = make_token(data, None, "browser")
     server = Server(data, None, "--workers", "1")
     outside: list[str] = []

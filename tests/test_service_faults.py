@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("fastapi", reason="the service tests need the [service] extra")
 pytest.importorskip("httpx", reason="the service tests need the [service] extra")
 
-from service_support import CUBE, Server, cli, db_args, make_token, pg_or_skip, wait_for  # noqa: E402
+from service_support import CUBE, Server, make_token, migrate, pg_or_skip, wait_for  # noqa: E402
 
 #: a plan of the cube that takes seconds (every candidate posed, 1° approach steps)
 SLOW = {"gripper": "cdws-gripper", "vise": "cdws-vise", "rest_on": "f4", "posing": "all", "approach_step": 1.0}
@@ -24,11 +24,10 @@ def _backend(request, tmp_path, name: str):
     url = None
     if name == "postgresql":
         cluster = pg_or_skip()
-        request.addfinalizer(cluster.close)
         url = cluster.new_database("faults")
     else:
         cluster = None
-    cli("db", "upgrade", *db_args(data, url))
+    migrate(data, url)
     token = make_token(data, url)
     servers: list[Server] = []
 

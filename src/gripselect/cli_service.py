@@ -107,18 +107,9 @@ def token_create(
     """Create an API token; it is printed once, as the last word (only its hash is stored)."""
     try:
         _need_service()
-        from .service.app import hash_token, new_token
-        from .service.db import Token, check_migrated, make_engine, sessionmaker_for
+        from .service.app import create_token
 
-        if not name.strip():
-            raise UsageError("--name must not be empty")
-        engine = make_engine(_config(data, db).url)
-        check_migrated(engine)
-        token = new_token()
-        with sessionmaker_for(engine)() as session:
-            session.add(Token(name=name, sha256=hash_token(token)))
-            session.commit()
-        engine.dispose()
+        token = create_token(_config(data, db).url, name)
     except GripselectError as exc:
         _fail(str(exc))
     print(f"token for {name} (shown once; send it as 'Authorization: Bearer TOKEN'): {token}")

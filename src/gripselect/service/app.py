@@ -31,7 +31,7 @@ from .db import (CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrat
 from .store import Store, safe_filename
 from .upload import HTTPProblem, read_multipart
 
-__all__ = ["create_app", "hash_token", "new_token"]
+__all__ = ["create_app", "create_token", "hash_token", "new_token"]
 
 COOKIE = "gripselect_token"
 #: bytes of one device file or cell
@@ -48,6 +48,25 @@ def hash_token(token: str) -> str:
 
 def new_token() -> str:
     return "gs_" + secrets.token_urlsafe(32)
+
+
+def create_token(url: str, name: str) -> str:
+    """A new API token named ``name`` in the database at ``url`` (its hash is stored; the
+    token itself is returned, once).  NotMigrated unless the database is migrated."""
+    from ..errors import UsageError
+
+    if not name.strip():
+        raise UsageError("--name must not be empty")
+    engine = make_engine(url)
+    try:
+        check_migrated(engine)
+        token = new_token()
+        with sessionmaker_for(engine)() as session:
+            session.add(Token(name=name, sha256=hash_token(token)))
+            session.commit()
+    finally:
+        engine.dispose()
+    return token
 
 
 def _problem(status: int, message: str) -> JSONResponse:

@@ -127,7 +127,7 @@ def worker_main(config_json: str, parent: int | None = None) -> None:
     cfg = ServiceConfig.from_dict(json.loads(config_json))
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    _warm(True)
+    _warm(False)  # the CAD reader (OCP, ~2 s of imports) loads with the first CAD part
     store = Store(cfg.data)
     engine = make_engine(cfg.url)
     Session = sessionmaker_for(engine)
@@ -339,7 +339,7 @@ def inspect_main(memory_mb: float | None) -> None:
 
     out = os.fdopen(os.dup(1), "w", encoding="utf-8")
     os.dup2(2, 1)  # whatever a library prints goes to stderr, not into the replies
-    _warm(True)
+    _warm(False)  # the CAD reader (OCP, ~2 s of imports) loads with the first CAD part
     problem = _set_memory_limit(memory_mb)
     for line in sys.stdin:
         req = json.loads(line)
