@@ -68,6 +68,16 @@ def _stored(svc) -> dict:
     return {"files": files, "rows": rows}
 
 
+def _job_settings(svc, job_id: int) -> dict:
+    from gripselect.service.db import Job, make_engine, sessionmaker_for
+
+    engine = make_engine(svc.url or f"sqlite:///{svc.data.resolve() / 'gripselect.db'}")
+    with sessionmaker_for(engine)() as session:
+        settings = session.get(Job, job_id).settings
+    engine.dispose()
+    return settings
+
+
 def _mask_timings(text: str) -> str:
     return re.sub(r'"timings_s": \{[^}]*\}', '"timings_s": {}', text)
 
@@ -159,6 +169,19 @@ def test_uploaded_device_and_cell(svc):
     assert plan["setup"]["resting_faces"] == ["f4"]
     bad = svc.client.post("/cells", json={"name": "cell-4", "gripper": "no-such"}, headers=svc.auth)
     assert bad.status_code == 422 and "no-such" in bad.json()["detail"]
+    bad = svc.client.post("/cells", json={"name": "cell-4", "vise": "cdws-vise", "table": {"clearance_mm": -1}},
+                          headers=svc.auth)
+    assert bad.status_code == 422 and "cell field table" in bad.json()["detail"]
+    # the pallet's clearance is the plan's table clearance: another pallet, another plan
+    high = svc.client.post("/cells", json={"name": "cell-5", "gripper": "test-gripper", "vise": "cdws-vise",
+                                           "rest_on": "f4", "expose": ["S2"],
+                                           "table": {"name": "pallet", "clearance_mm": 12.5}}, headers=svc.auth)
+    assert high.status_code == 201, high.text
+    other = svc.client.post("/plans", json={"part": part["id"], "cell": "cell-5"}, headers=svc.auth)
+    assert other.json()["id"] != doc["id"]
+    assert _wait_done(svc, other.json()["id"])["status"] == "done"
+    assert _job_settings(svc, other.json()["id"])["table_clearance"] == 12.5
+    assert _job_settings(svc, doc["id"])["table_clearance"] == 2.0
 
 
 def test_a_failed_job_keeps_the_cli_error(svc, tmp_path):

@@ -321,7 +321,9 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     @app.post("/cells", status_code=201, tags=["cells"])
     async def post_cell(request: Request, who=Depends(writer)):
         """A cell: JSON ``{"name", "gripper", "vise", "rest_on", "expose", "yaw_deg", "position_mm",
-        "material", "density", "table"}``, kept as a setup file and validated as ``--setup`` is."""
+        "material", "density", "table"}``, kept as a setup file and validated as ``--setup`` is.
+        ``table``: what the part rests on, a name or ``{"name", "clearance_mm"}`` (the fingertips'
+        clearance above it, the plan's ``table_clearance``)."""
         from starlette.concurrency import run_in_threadpool
 
         body = await _json_body(request)
@@ -428,12 +430,16 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             raise HTTPProblem(422, f"approach_step: expected 1 to 180 degrees, found {body['approach_step']!r}")
         if body.get("table_clearance") is not None and body["table_clearance"] < 0:
             raise HTTPProblem(422, f"table_clearance: expected at least 0 mm, found {body['table_clearance']!r}")
+        clearance = body.get("table_clearance")
+        if clearance is None:  # the cell's table or pallet, else the CLI's default
+            table = _cell_table(cell.spec.get("table")) if cell is not None else None
+            clearance = table["clearance_mm"] if table and table["clearance_mm"] is not None else 2.0
         settings = Settings(
             gripper=_device_spec(body.get("gripper"), "gripper"), vise=_device_spec(body.get("vise"), "vise"),
             setup=str(store.cell_path(cell.sha256)) if cell is not None else None, rest_on=body.get("rest_on"),
             expose=tuple(expose), scoring=body.get("scoring") or "default", units=rev.units,
             material=body.get("material") or rev.material, density=body.get("density"),
-            approach_step=float(body.get("approach_step", 15.0)), table_clearance=float(body.get("table_clearance", 2.0)),
+            approach_step=float(body.get("approach_step", 15.0)), table_clearance=float(clearance),
             geometry=bool(body.get("geometry", True)), posing=body.get("posing") or "auto")
         if settings.setup is not None and settings.rest_on is None and "rest_on" in cell.spec and cell.spec["rest_on"] == "all":
             raise HTTPProblem(422, f"cell {cell.name} rests the part on 'all' poses; give rest_on")
@@ -671,9 +677,23 @@ def _setup_toml(body: dict, gripper: str | None, vise: str | None) -> str:
         lines.append(f'position = ["{float(pos[0])!r} mm", "{float(pos[1])!r} mm"]')
     if body.get("material") is not None:
         lines.append(f"material = {_toml_str(body['material'], 'material')}")
-    if body.get("table") is not None:
-        _toml_str(body["table"], "table")
+    _cell_table(body.get("table"))
     return "\n".join(lines) + "\n"
+
+
+def _cell_table(table: Any) -> dict | None:
+    """A cell's support: ``"table"``/``"pallet"``/any name, or ``{"name", "clearance_mm"}``,
+    the clearance the fingertips keep above it (the plan's ``table_clearance``)."""
+    if table is None:
+        return None
+    if isinstance(table, str) and table.strip():
+        return {"name": table, "clearance_mm": None}
+    if isinstance(table, dict) and not set(table) - {"name", "clearance_mm"} and isinstance(table.get("name"), str):
+        c = table.get("clearance_mm")
+        if c is None or (isinstance(c, (int, float)) and not isinstance(c, bool) and 0 <= c <= 1000):
+            return {"name": table["name"], "clearance_mm": None if c is None else float(c)}
+    raise HTTPProblem(422, f'cell field table: expected a name like "pallet" or {{"name": "pallet", "clearance_mm": 2}} '
+                           f"(0 to 1000 mm), found {table!r}")
 
 
 def _revision_out(part: PartRow, rev: Revision, created: bool) -> dict:
