@@ -315,3 +315,69 @@ def test_an_unmigrated_database_is_refused(tmp_path):
     assert token.startswith("gs_") and len(token) > 30
     raw = (tmp_path / "fresh3" / "gripselect.db").read_bytes()
     assert token.encode() not in raw and hashlib.sha256(token.encode()).hexdigest().encode() in raw
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def queue_db(request, tmp_path):
+    """A migrated database with one part revision, and no server or worker on it."""
+    from gripselect.service.db import PartRow, Revision, make_engine, sessionmaker_for
+
+    url = f"sqlite:///{tmp_path / 'queue.db'}" if request.param == "sqlite" else pg_or_skip().new_database("queue")
+    migrate(tmp_path, url)
+    engine = make_engine(url)
+    Session = sessionmaker_for(engine)
+    with Session() as session:
+        part = PartRow(number="Q-1", name="q")
+        session.add(part)
+        session.flush()
+        rev = Revision(part_id=part.id, revision=1, sha256="0" * 64, filename="q.flat", format="flat", size=1,
+                       summary={}, entities=[], operations=[])
+        session.add(rev)
+        session.commit()
+        rev_id = rev.id
+    yield Session, rev_id
+    engine.dispose()
+
+
+def test_the_queue_gives_a_dead_workers_job_to_another_at_most_n_times(queue_db):
+    from gripselect.service import jobs
+    from gripselect.service.db import Job
+
+    Session, rev_id = queue_db
+    with Session() as s:
+        job, new = jobs.enqueue(s, kind="plan", revision_id=rev_id, cell_id=None, request={}, settings={},
+                                cache_key="a" * 64, max_attempts=2)
+        again, new2 = jobs.enqueue(s, kind="plan", revision_id=rev_id, cell_id=None, request={}, settings={},
+                                   cache_key="a" * 64, max_attempts=2)
+        assert new and not new2 and again.id == job.id  # equal requests share the job
+    t = 1000.0
+    with Session() as s:
+        assert jobs.claim(s, "w1", 10.0, now=t).id == job.id
+        assert jobs.claim(s, "w2", 10.0, now=t + 5) is None  # leased to w1
+        assert jobs.claim(s, "w2", 10.0, now=t + 11).id == job.id  # w1 stopped renewing: w2 takes it
+        assert not jobs.complete(s, job.id, "w1", "{}", "ok")  # w1 comes back: it no longer owns the job
+        assert not jobs.heartbeat(s, job.id, "w1", 10.0)
+        assert jobs.claim(s, "w3", 10.0, now=t + 22) is None  # the second lease ran out: no third claim
+        row = s.get(Job, job.id, populate_existing=True)
+        assert (row.status, row.attempts, row.completions) == ("failed", 2, 0)
+        assert "claimed the most times allowed" in row.error and row.dedupe is None
+        fresh, new3 = jobs.enqueue(s, kind="plan", revision_id=rev_id, cell_id=None, request={}, settings={},
+                                   cache_key="a" * 64, max_attempts=2)
+        assert new3 and fresh.id != job.id  # a failed plan asked again is planned again
+        got = jobs.claim(s, "w4", 10.0)
+        assert got.id == fresh.id and jobs.complete(s, fresh.id, "w4", "{}", "ok")
+        assert not jobs.complete(s, fresh.id, "w4", "{}", "ok")  # done once
+        row = s.get(Job, fresh.id, populate_existing=True)
+        assert (row.status, row.completions) == ("done", 1)
+
+
+def test_cors_allows_only_the_configured_origins(tmp_path):
+    data = tmp_path / "data"
+    migrate(data, None)
+    cfg = ServiceConfig(data=data, workers=0, public_read=True, cors_origins=("http://cell-3.local",))
+    with TestClient(create_app(cfg)) as client:
+        pre = {"Access-Control-Request-Method": "GET"}
+        ok = client.options("/parts", headers={"Origin": "http://cell-3.local", **pre})
+        assert ok.headers.get("access-control-allow-origin") == "http://cell-3.local"
+        other = client.options("/parts", headers={"Origin": "http://example.org", **pre})
+        assert "access-control-allow-origin" not in other.headers
