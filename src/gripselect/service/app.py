@@ -11,7 +11,10 @@ import hashlib
 import json
 import secrets
 import time
+import threading
+from collections import OrderedDict
 from contextlib import asynccontextmanager
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -83,6 +86,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     read_engine = make_engine(config.url, read_only=True) if is_sqlite(config.url) else engine
     Read = sessionmaker_for(read_engine)  # transactions that only read (see db.make_engine)
     store = Store(config.data)
+    compact = _CompactPlans()
     templates = Jinja2Templates(directory=str(resources.files("gripselect.service") / "templates"))
     state: dict[str, Any] = {}
 
@@ -443,19 +447,19 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             geometry=bool(body.get("geometry", True)), posing=body.get("posing") or "auto")
         if settings.setup is not None and settings.rest_on is None and "rest_on" in cell.spec and cell.spec["rest_on"] == "all":
             raise HTTPProblem(422, f"cell {cell.name} rests the part on 'all' poses; give rest_on")
-        loaded = settings.validate()  # the CLI's checks of names, numbers and device files (422 on failure)
+        # the CLI's checks of names, numbers and device files (422 on failure), and the digest
         key = hashlib.sha256(json.dumps({"sha256": rev.sha256, "filename": rev.filename,
-                                         "settings": settings.digest(loaded)}, sort_keys=True).encode()).hexdigest()
+                                         "settings": _settings_digest(settings)}, sort_keys=True).encode()).hexdigest()
         with Read() as session:  # the cached answer, without taking SQLite's write lock
             job = jobs.find(session, kind="plan", cache_key=key)
             if job is not None and job.status == "done":
-                return JSONResponse(_job_out(job, with_plan=True), status_code=200)
+                return compact.response(job, 200)
         with Session() as session:
             job, _new = jobs.enqueue(session, kind="plan", revision_id=rev.id, cell_id=cell.id if cell else None,
                                      request=body, settings=settings.to_dict(), cache_key=key,
                                      max_attempts=config.max_attempts)
             if job.status == "done":
-                return JSONResponse(_job_out(job, with_plan=True), status_code=200)
+                return compact.response(job, 200)
             return JSONResponse({"id": job.id, "status": job.status}, status_code=202)
 
     @app.get("/plans", tags=["plans"])
@@ -477,7 +481,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     @app.get("/plans/{plan_id}", tags=["plans"])
     def get_plan(plan_id: int, who=Depends(reader)):
         """``{"id", "status", "plan" (gripselect.plan/1 or null), "error"}``."""
-        return _job_out(_plan_job(plan_id), with_plan=True)
+        return compact.response(_plan_job(plan_id), 200)
 
     @app.get("/plans/{plan_id}/plan.json", tags=["plans"])
     def get_plan_json(plan_id: int, who=Depends(reader)):
@@ -711,6 +715,44 @@ def _part_out(p: PartRow, full: bool = False) -> dict:
                                  "material": r.material, "operations": r.operations, "created": r.created,
                                  "entities": r.entities, "summary": r.summary} for r in revs]
     return out
+
+
+@lru_cache(maxsize=512)
+def _settings_digest(settings) -> str:
+    """``settings.digest()`` after ``settings.validate()`` (a GripselectError if invalid).
+
+    Kept per settings: their device and setup paths are built-in names or content-addressed
+    files that never change, so the same settings always validate and digest the same."""
+    return settings.digest(settings.validate())
+
+
+class _CompactPlans:
+    """The plans of done jobs as compact JSON, kept for the last ``size`` jobs asked for (a
+    done job's plan never changes; parsing and writing 100 kB of plan again costs milliseconds)."""
+
+    def __init__(self, size: int = 256):
+        self.size = size
+        self.kept: OrderedDict[int, str] = OrderedDict()
+        self.lock = threading.Lock()
+
+    def get(self, job: Job) -> str:
+        with self.lock:
+            text = self.kept.get(job.id)
+            if text is not None:
+                self.kept.move_to_end(job.id)
+                return text
+        text = json.dumps(json.loads(job.plan_json), separators=(",", ":"))
+        with self.lock:
+            self.kept[job.id] = text
+            while len(self.kept) > self.size:
+                self.kept.popitem(last=False)
+        return text
+
+    def response(self, job: Job, status: int) -> Response:
+        """``_job_out(job, with_plan=True)`` as a response, the plan spliced in compact."""
+        head = json.dumps(_job_out(job, with_plan=False), separators=(",", ":"))
+        plan = self.get(job) if job.status == "done" and job.plan_json else "null"
+        return Response(head[:-1] + ',"plan":' + plan + "}", status_code=status, media_type="application/json")
 
 
 def _job_out(job: Job, with_plan: bool) -> dict:
