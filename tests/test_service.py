@@ -263,6 +263,7 @@ def test_the_page_lists_parts_and_plans_escaped(svc):
     assert f'id="plan-{r.json()["id"]}"' in page.text
     long = _upload(svc, CUBE, number="x" * 201)
     assert long.status_code == 422 and "number: at most 200" in long.json()["detail"]
+    _wait_done(svc, r.json()["id"])  # leave no job running for the next test's "nothing stored"
 
 
 def test_plan_requests_are_checked_before_queueing(svc):
