@@ -200,3 +200,21 @@ def test_a_dask_scheduler_plans_the_jobs(sqlite_backend):
     jobs = _jobs(sqlite_backend["data"], None)
     assert jobs[good] == ("done", 1, 1) and jobs[bad][0] == "failed"
     assert server.http.get(f"/plans/{good}/moveit.json").json()["grasps"]
+
+
+def test_the_time_limit_fails_a_job_and_a_refused_memory_limit_is_reported(sqlite_backend):
+    server = sqlite_backend["start"]("--workers", "1", "--timeout", "0.2", "--lease", "5")
+    part = _upload(server, "LIMITS")
+    (worker,) = wait_for(lambda: server.workers(), 30, what="a worker")
+    plan_id = server.http.post("/plans", json={"part": part, **SLOW}).json()["id"]
+    wait_for(lambda: _status(server, plan_id) == "failed", 120, step=0.1, what="the job over its time limit")
+    doc = server.http.get(f"/plans/{plan_id}").json()
+    assert doc["error"] == "error: planning took longer than the limit of 0.2 s; the worker was killed", doc
+    assert _jobs(sqlite_backend["data"], None)[plan_id] == ("failed", 1, 0)  # not retried
+    wait_for(lambda: server.workers() and worker not in server.workers(), 30, what="a new worker")
+    server.stop()
+    # a memory limit below what a worker maps at start: no worker loop, /health says why
+    low = sqlite_backend["start"]("--workers", "1", "--memory-limit", "64")
+    health = wait_for(lambda: (h := low.http.get("/health").json())["worker_error"] and h, 60, what="the refusal")
+    assert "--memory-limit 64 MiB is too low" in health["worker_error"] and health["workers"] == []
+    assert "a worker cannot run" in low.log_text()

@@ -531,7 +531,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             counts = dict(session.execute(select(Job.status, func.count()).group_by(Job.status)).all())
         sup = state.get("supervisor")
         return {"gripselect": __version__, "jobs": counts, "workers": sup.pids if sup else [],
-                "scheduler": config.scheduler}
+                "scheduler": config.scheduler, "worker_error": sup.error if sup else None}
 
     # -- the page
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)

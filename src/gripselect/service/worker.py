@@ -217,6 +217,9 @@ class Supervisor:
         self.logs: list[Path] = []
         self.stop_event = threading.Event()
         self.thread: threading.Thread | None = None
+        self.error: str | None = None  # why no worker runs (a refusal, see _refusal)
+        n = len(self.procs)
+        self.born, self.quick, self.not_before = [0.0] * n, [0] * n, [0.0] * n
         self.host = socket.gethostname()
 
     def _spawn(self, i: int) -> subprocess.Popen:
@@ -224,6 +227,7 @@ class Supervisor:
 
         from ..batch import _THREAD_VARS
 
+        self.born[i] = time.monotonic()
         env = dict(os.environ)
         for var in _THREAD_VARS:
             env.setdefault(var, "1")
@@ -234,7 +238,7 @@ class Supervisor:
         code = f"from gripselect.service.worker import {main}; {main}({cfg!r}, {os.getpid()!r})"
         logdir = Path(self.config.data).resolve() / "logs"
         logdir.mkdir(parents=True, exist_ok=True)
-        with open(logdir / f"worker-{i}.log", "ab") as log:
+        with open(self._log(i), "ab") as log:
             return subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
                                     stdout=subprocess.DEVNULL, stderr=log, start_new_session=True, close_fds=True)
 
@@ -243,6 +247,22 @@ class Supervisor:
             self.procs[i] = self._spawn(i)
         self.thread = threading.Thread(target=self._loop, name="gripselect-supervisor", daemon=True)
         self.thread.start()
+
+    def _log(self, i: int) -> Path:
+        return Path(self.config.data).resolve() / "logs" / f"worker-{i}.log"
+
+    def _refusal(self, i: int, p: subprocess.Popen) -> str | None:
+        """The message of a worker that exited by itself with exit code 2 (its settings cannot
+        work, e.g. a memory limit below what it maps at start), else None."""
+        if p.returncode != 2:
+            return None
+        try:
+            with open(self._log(i), "rb") as fh:
+                fh.seek(max(0, fh.seek(0, os.SEEK_END) - 2000))
+                lines = fh.read().decode("utf-8", "replace").strip().splitlines()
+        except OSError:
+            return None
+        return lines[-1] if lines and lines[-1].startswith("error: ") else None
 
     @property
     def pids(self) -> list[int]:
@@ -256,7 +276,18 @@ class Supervisor:
         while not self.stop_event.wait(0.25):
             for i, p in enumerate(self.procs):
                 if p is not None and p.poll() is not None and not self.stop_event.is_set():
-                    self.procs[i] = self._spawn(i)
+                    problem = self._refusal(i, p)
+                    if problem:  # it would refuse again: no new one, and /health says why
+                        self.error = problem
+                        self.procs[i] = None
+                        sys.stderr.write(f"gripselect serve: a worker cannot run, so none is started: {problem}\n")
+                    elif time.monotonic() >= self.not_before[i]:
+                        quick = time.monotonic() - self.born[i] < 10.0  # died young: crashing at start?
+                        self.quick[i] = self.quick[i] + 1 if quick else 0
+                        self.procs[i] = self._spawn(i)
+                        # from the second quick death on, wait 1, 2, 4 … 30 s before the next one
+                        self.not_before[i] = time.monotonic() + (min(30.0, 2.0 ** (self.quick[i] - 2))
+                                                                 if self.quick[i] >= 2 else 0.0)
             timeout = self.config.timeout_s
             if not timeout or self.config.scheduler:  # on a cluster, each dask task keeps the time limit
                 continue
