@@ -3,9 +3,10 @@
 Run from the repository root::
 
     .venv/bin/python benchmarks/service.py [--parts 20] [--requests 200] [--workers 2] [--json out/service.json]
+        [--db URL | --temp-postgresql]
 
 It starts ``gripselect serve`` on 127.0.0.1 (a free port, a fresh SQLite data folder, or
-``--db URL``), uploads ``--parts`` distinct generated boxes (tests/flatgen.py, inches, like
+``--db URL``, or a throw-away PostgreSQL cluster on a loopback port), uploads ``--parts`` distinct generated boxes (tests/flatgen.py, inches, like
 the thesis' cube), then:
 
 1. **concurrent new plans** — ``--requests`` plan requests at once (each part asked
@@ -27,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -72,8 +72,26 @@ def main() -> None:
     ap.add_argument("--requests", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--db", default=None, help="a PostgreSQL URL (default: SQLite in a temp folder)")
+    ap.add_argument("--temp-postgresql", action="store_true",
+                    help="start a throw-away PostgreSQL cluster on a loopback port (Debian's postgresql, as the tests do)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
+    cluster = None
+    if args.temp_postgresql:
+        from service_support import PgCluster, pg_bin
+
+        if pg_bin() is None:
+            sys.exit("error: --temp-postgresql needs Debian's postgresql (/usr/lib/postgresql/*/bin/initdb)")
+        cluster = PgCluster()
+        args.db = cluster.new_database("bench")
+    try:
+        run(args)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def run(args) -> None:
     import httpx
 
     tmp = Path(tempfile.mkdtemp(prefix="gs-bench-"))
