@@ -115,12 +115,18 @@ def run(args) -> None:
 
         # 1. concurrent new plans
         reqs = [{"part": ids[i % len(ids)], **PLAN} for i in range(args.requests)]
-        client = httpx.Client(base_url=server.base, timeout=120, headers={"Authorization": f"Bearer {token}"},
-                              limits=httpx.Limits(max_connections=64))
+        def new_client():  # one per phase: the server closes connections idle for 5 s (uvicorn's keep-alive)
+            return httpx.Client(base_url=server.base, timeout=120, headers={"Authorization": f"Bearer {token}"},
+                                limits=httpx.Limits(max_connections=64))
 
-        def ask(body):
+        client = new_client()
+
+        def ask(body):  # (status or None if unanswered, job id, seconds)
             t0 = time.perf_counter()
-            r = client.post("/plans", json=body)
+            try:
+                r = client.post("/plans", json=body)
+            except httpx.TransportError:
+                return None, None, time.perf_counter() - t0
             return r.status_code, r.json().get("id"), time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -157,6 +163,8 @@ def run(args) -> None:
         results["batch_steady_plans_per_s"] = _steady(sorted(stamps))
 
         # 3. cached latency: one client at a time, then 8 at once
+        client.close()
+        client = new_client()
         for label, width in (("cached", 1), ("cached_8", 8)):
             with ThreadPoolExecutor(width) as pool:
                 cached = list(pool.map(ask, reqs))
