@@ -382,3 +382,18 @@ def test_cors_allows_only_the_configured_origins(tmp_path):
         assert ok.headers.get("access-control-allow-origin") == "http://cell-3.local"
         other = client.options("/parts", headers={"Origin": "http://example.org", **pre})
         assert "access-control-allow-origin" not in other.headers
+
+
+def test_serve_names_what_is_wrong(tmp_path):
+    import socket
+
+    p = cli("serve", "--db", "nonsense", "--data", str(tmp_path / "d"), check=False)
+    assert p.returncode == 2 and p.stderr.startswith("error: --db 'nonsense': not a database URL"), p.stderr
+    migrate(tmp_path / "d", None)
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        p = cli("serve", "--data", str(tmp_path / "d"), "--port", str(port), "--workers", "0", check=False)
+    assert p.returncode == 2 and f"error: cannot listen on 127.0.0.1:{port}: " in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr

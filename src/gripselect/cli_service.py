@@ -72,11 +72,28 @@ def serve(
                 raise UsageError("--scheduler needs --workers of at least 1 (the jobs in flight on the cluster)")
             check_scheduler(cfg.scheduler)
         app = create_app(cfg)
+        sock = _listen(host, port)
     except GripselectError as exc:
         _fail(str(exc))
-    sys.stderr.write(f"gripselect serve: http://{host}:{port}/ (data {Path(data).resolve()}, "
+    port = sock.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    sys.stderr.write(f"gripselect serve: http://{shown}:{port}/ (data {Path(data).resolve()}, "
                      f"database {app.state.Session.kw['bind'].url.render_as_string(hide_password=True)})\n")
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    uvicorn.Server(uvicorn.Config(app, log_level="warning")).run(sockets=[sock])
+
+
+def _listen(host: str, port: int):
+    """A socket bound to host:port (port 0: a free one), or UsageError saying why not."""
+    import socket
+
+    try:
+        family = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0][0]
+        sock = socket.socket(family, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+    except OSError as exc:
+        raise UsageError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    return sock
 
 
 @db_app.command("upgrade")

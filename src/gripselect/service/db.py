@@ -17,7 +17,7 @@ from sqlalchemy import (JSON, Boolean, Float, ForeignKey, Integer, String, Text,
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship, sessionmaker
 
-from ..errors import GripselectError
+from ..errors import GripselectError, UsageError
 
 __all__ = ["Base", "PartRow", "Revision", "DeviceRow", "CellRow", "Job", "Token", "make_engine", "sessionmaker_for",
            "upgrade", "check_migrated", "NotMigrated", "JOB_STATUSES", "is_sqlite"]
@@ -152,16 +152,25 @@ def make_engine(url: str, *, read_only: bool = False) -> Engine:
     turns into a write.  ``read_only``: an engine for transactions that only read
     (plain ``BEGIN``): in WAL mode they read a snapshot and never wait for a writer, so
     reads (tokens, cached plans, listings) do not queue behind the workers' claims."""
-    if is_sqlite(url):
-        path = url.split("///", 1)[-1]
-        if path and path != ":memory:":
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"timeout": 30, "check_same_thread": False}, pool_pre_ping=True)
-        event.listen(engine, "connect", _sqlite_pragmas)
-        begin = "BEGIN" if read_only else "BEGIN IMMEDIATE"
-        event.listen(engine, "begin", lambda conn: conn.exec_driver_sql(begin))
-        return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    try:
+        if is_sqlite(url):
+            path = url.split("///", 1)[-1]
+            if path and path != ":memory:":
+                try:
+                    Path(path).parent.mkdir(parents=True, exist_ok=True)
+                except OSError as exc:
+                    raise UsageError(f"cannot create the folder of the database {path}: {exc.strerror or exc}") from None
+            engine = create_engine(url, connect_args={"timeout": 30, "check_same_thread": False}, pool_pre_ping=True)
+            event.listen(engine, "connect", _sqlite_pragmas)
+            begin = "BEGIN" if read_only else "BEGIN IMMEDIATE"
+            event.listen(engine, "begin", lambda conn: conn.exec_driver_sql(begin))
+            return engine
+        return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    except (ArgumentError, NoSuchModuleError, ImportError, TypeError) as exc:
+        raise UsageError(f"--db {_safe(url)}: not a database URL gripselect can use ({type(exc).__name__}: {exc}); "
+                         f"give sqlite:///FILE or postgresql+psycopg://USER@HOST:PORT/DB") from None
 
 
 def sessionmaker_for(engine: Engine):
@@ -224,5 +233,5 @@ def _safe(url: str) -> str:
 
     try:
         return make_url(url).render_as_string(hide_password=True)
-    except Exception:
-        return "(bad URL)"
+    except Exception:  # not a URL: show it, unless it may hold a password
+        return repr(url) if "@" not in url else "(a URL that cannot be parsed)"

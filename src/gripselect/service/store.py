@@ -41,7 +41,10 @@ class Store:
     def __init__(self, root: str | Path):
         self.root = Path(root).resolve()
         for sub in ("blobs", "devices", "cells", "plans", "tmp"):
-            (self.root / sub).mkdir(parents=True, exist_ok=True)
+            try:
+                (self.root / sub).mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise UsageError(f"--data {root}: cannot create {self.root / sub}: {exc.strerror or exc}") from None
 
     # -- paths (always inside root)
     def blob_path(self, sha256: str, suffix: str) -> Path:
