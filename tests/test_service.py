@@ -295,6 +295,15 @@ def test_public_read_and_cors_off(tmp_path):
         assert r.status_code == 201
         pre = client.options("/parts", headers={"Origin": "http://example.org", "Access-Control-Request-Method": "GET"})
         assert "access-control-allow-origin" not in pre.headers
+        page = client.get("/")  # readable without a token; uploading asks to sign in
+        assert page.status_code == 200 and 'id="signin"' in page.text and 'id="upload-form"' not in page.text
+        with open(CUBE, "rb") as fh:
+            up = client.post("/ui/upload", files={"file": ("cube.flat", fh)})
+        assert up.status_code == 401 and 'id="token"' in up.text and "API token" in up.text
+        signed = client.post("/login", data={"token": token}, follow_redirects=False)
+        assert signed.status_code == 303
+        client.cookies.update(signed.cookies)
+        assert 'id="upload-form"' in client.get("/").text
 
 
 def test_an_unmigrated_database_is_refused(tmp_path):

@@ -537,13 +537,17 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def index(request: Request, error: str | None = None):
         try:
-            _check_token(request, not config.public_read)
+            who = _check_token(request, not config.public_read)
         except HTTPProblem as exc:
             return templates.TemplateResponse(request, "login.html", {"error": str(exc) if _token_of(request) else None},
                                               status_code=401 if _token_of(request) else 200)
-        return templates.TemplateResponse(request, "index.html", _page(error))
+        return templates.TemplateResponse(request, "index.html", _page(error, signed_in=who is not None))
 
-    def _page(error: str | None) -> dict:
+    @app.get("/login", response_class=HTMLResponse, include_in_schema=False)
+    def login_page(request: Request):
+        return templates.TemplateResponse(request, "login.html", {"error": None})
+
+    def _page(error: str | None, signed_in: bool = True) -> dict:
         from ..batch import _device_data
         from ..devices import builtin_devices, load_device
 
@@ -557,7 +561,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         for p in plans:
             p["part_label"] = revs.get(p["revision_id"], f"revision {p['revision_id']}")
         devs = [(n, load_device(n).kind) for n in builtin_devices()] + uploaded
-        return {"parts": parts, "plans": plans, "grippers": [n for n, k in devs if k == "gripper"],
+        return {"parts": parts, "plans": plans, "signed_in": signed_in, "grippers": [n for n, k in devs if k == "gripper"],
                 "vises": [n for n, k in devs if k == "vise"], "cells": cells, "error": error, "version": __version__,
                 "pending": any(p["status"] in ("queued", "running") for p in plans)}
 
@@ -584,10 +588,14 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         return {k: v[0] for k, v in parse_qs(body.decode("utf-8", "replace")).items()}
 
     @app.post("/ui/upload", include_in_schema=False)
-    async def ui_upload(request: Request, who=Depends(writer)):
+    async def ui_upload(request: Request):
         """The page's form: upload a part and plan it."""
         from starlette.concurrency import run_in_threadpool
 
+        try:
+            writer(request)
+        except HTTPProblem as exc:  # the page's answer is a page: sign in
+            return templates.TemplateResponse(request, "login.html", {"error": str(exc)}, status_code=401)
         try:
             up = await read_multipart(request, store, config.max_upload)
             f = up.fields
