@@ -325,6 +325,16 @@ def test_an_unmigrated_database_is_refused(tmp_path):
     assert token.startswith("gs_") and len(token) > 30
     raw = (tmp_path / "fresh3" / "gripselect.db").read_bytes()
     assert token.encode() not in raw and hashlib.sha256(token.encode()).hexdigest().encode() in raw
+    with TestClient(create_app(ServiceConfig(data=tmp_path / "fresh3", workers=0))) as client:
+        assert client.get("/parts", headers={"Authorization": f"Bearer {token}"}).status_code == 200
+        out = cli("token", "revoke", "--name", "cell-3", "--data", str(tmp_path / "fresh3")).stdout
+        assert out.strip() == "revoked 1 token named cell-3"
+        r = client.get("/parts", headers={"Authorization": f"Bearer {token}"})
+        assert r.status_code == 401 and "revoked" in r.json()["detail"]
+    listed = cli("token", "list", "--data", str(tmp_path / "fresh3")).stdout
+    assert "cell-3" in listed and "revoked" in listed and token not in listed
+    again = cli("token", "revoke", "--name", "cell-3", "--data", str(tmp_path / "fresh3"), check=False)
+    assert again.returncode == 2 and "no valid token named 'cell-3'" in again.stderr
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

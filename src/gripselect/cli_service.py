@@ -132,6 +132,44 @@ def token_create(
     print(f"token for {name} (shown once; send it as 'Authorization: Bearer TOKEN'): {token}")
 
 
+@token_app.command("list")
+def token_list(data: Path = DATA_OPT, db: Optional[str] = DB_OPT) -> None:
+    """List the API tokens: name, when made, revoked or not (the tokens themselves are not stored)."""
+    try:
+        _need_service()
+        from .service.app import list_tokens
+
+        rows = list_tokens(_config(data, db).url)
+    except GripselectError as exc:
+        _fail(str(exc))
+    import datetime as dt
+
+    for r in rows:
+        when = dt.datetime.fromtimestamp(r["created"], dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+        print(f"{r['id']:>4}  {r['name']:<24} {when}  {'revoked' if r['revoked'] else 'valid'}")
+    if not rows:
+        print("no tokens (make one with `gripselect token create --name NAME`)")
+
+
+@token_app.command("revoke")
+def token_revoke(
+    name: str = typer.Option(..., "--name", help="Revoke every token of this name."),
+    data: Path = DATA_OPT,
+    db: Optional[str] = DB_OPT,
+) -> None:
+    """Revoke the tokens of a name: the service refuses them from the next request on."""
+    try:
+        _need_service()
+        from .service.app import revoke_tokens
+
+        n = revoke_tokens(_config(data, db).url, name)
+        if n == 0:
+            raise UsageError(f"no valid token named {name!r} (see `gripselect token list`)")
+    except GripselectError as exc:
+        _fail(str(exc))
+    print(f"revoked {n} token{'s' if n != 1 else ''} named {name}")
+
+
 def register(app: typer.Typer) -> None:
     """Add serve, db and token to the main command line."""
     app.command()(serve)

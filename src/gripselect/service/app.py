@@ -34,7 +34,7 @@ from .db import (CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrat
 from .store import Store, safe_filename
 from .upload import HTTPProblem, read_multipart
 
-__all__ = ["create_app", "create_token", "hash_token", "new_token"]
+__all__ = ["create_app", "create_token", "list_tokens", "revoke_tokens", "hash_token", "new_token"]
 
 COOKIE = "gripselect_token"
 #: bytes of one device file or cell
@@ -70,6 +70,33 @@ def create_token(url: str, name: str) -> str:
     finally:
         engine.dispose()
     return token
+
+
+def list_tokens(url: str) -> list[dict]:
+    """The tokens' names, times and states (NotMigrated unless the database is migrated)."""
+    engine = make_engine(url)
+    try:
+        check_migrated(engine)
+        with sessionmaker_for(engine)() as session:
+            return [{"id": t.id, "name": t.name, "created": t.created, "revoked": t.revoked}
+                    for t in session.scalars(select(Token).order_by(Token.id))]
+    finally:
+        engine.dispose()
+
+
+def revoke_tokens(url: str, name: str) -> int:
+    """Revoke the valid tokens named ``name``; how many."""
+    engine = make_engine(url)
+    try:
+        check_migrated(engine)
+        with sessionmaker_for(engine)() as session:
+            rows = session.scalars(select(Token).where(Token.name == name, Token.revoked.is_(False))).all()
+            for t in rows:
+                t.revoked = True
+            session.commit()
+            return len(rows)
+    finally:
+        engine.dispose()
 
 
 def _problem(status: int, message: str) -> JSONResponse:
