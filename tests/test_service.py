@@ -416,3 +416,27 @@ def test_serve_names_what_is_wrong(tmp_path):
         p = cli("serve", "--data", str(tmp_path / "d"), "--port", str(port), "--workers", "0", check=False)
     assert p.returncode == 2 and f"error: cannot listen on 127.0.0.1:{port}: " in p.stderr, p.stderr
     assert "Traceback" not in p.stderr
+
+
+def test_the_planners_newer_options_pass_through(svc, tmp_path):
+    import dataclasses
+
+    from gripselect.batch import Settings
+
+    if "handover" not in {f.name for f in dataclasses.fields(Settings)}:
+        pytest.skip("this gripselect's planner has no handover options (they pass through once it has)")
+    part = _upload(svc, CUBE, number="HANDOVER-1").json()
+    req = {"part": part["id"], **CUBE_PLAN, "scoring": "seed", "handover": "faces", "min_contact_width": 3.0}
+    r = svc.client.post("/plans", json=req, headers=svc.auth)
+    assert r.status_code in (200, 202), r.text
+    doc = _wait_done(svc, r.json()["id"])
+    assert doc["status"] == "done", doc["error"]
+    shutil.copy(CUBE, tmp_path / "cube.flat")
+    out = cli("plan", "cube.flat", "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
+              "--scoring", "seed", "--handover", "faces", "--min-contact-mm", "3", "--json", cwd=tmp_path).stdout
+    served = svc.client.get(f"/plans/{doc['id']}/plan.json", headers=svc.auth).text
+    assert _mask_timings(served) == _mask_timings(out)
+    for bad, words in (({"handover": "sideways"}, "handover"), ({"handover_clearance": -1}, "handover_clearance"),
+                       ({"handover": ["faces"]}, "handover")):
+        r = svc.client.post("/plans", json={"part": part["id"], **CUBE_PLAN, **bad}, headers=svc.auth)
+        assert r.status_code == 422 and words in r.json()["detail"], (bad, r.text)

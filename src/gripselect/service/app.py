@@ -28,7 +28,7 @@ from sqlalchemy.exc import IntegrityError
 from .. import __version__
 from ..errors import GripselectError
 from . import jobs
-from .config import ServiceConfig
+from .config import PASS_KEYS, ServiceConfig
 from .db import (CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrated, is_sqlite, make_engine,
                  sessionmaker_for)
 from .store import Store, safe_filename
@@ -42,6 +42,7 @@ MAX_SMALL = 1 << 20
 #: the options of POST /plans besides part, revision and cell
 PLAN_KEYS = {"part", "revision", "cell", "gripper", "vise", "rest_on", "expose", "scoring", "material", "density",
              "approach_step", "table_clearance", "geometry", "posing", "operation"}
+
 CELL_KEYS = {"name", "gripper", "vise", "rest_on", "expose", "yaw_deg", "position_mm", "material", "density", "table"}
 
 
@@ -412,9 +413,17 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     def _plan_request(body: dict):
         from ..batch import Settings
 
-        unknown = set(body) - PLAN_KEYS
+        import dataclasses
+
+        passed = [k for k in PASS_KEYS if k in {f.name for f in dataclasses.fields(Settings)}]
+        unknown = set(body) - PLAN_KEYS - set(passed)
+        for k in passed:  # their values are checked by Settings.validate; here only their type
+            v = body.get(k)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (str, int, float))):
+                raise HTTPProblem(422, f"{k}: expected a name or a number, found {v!r}")
         if unknown:
-            raise HTTPProblem(422, f"unknown plan field(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(PLAN_KEYS))}")
+            raise HTTPProblem(422, f"unknown plan field(s) {', '.join(sorted(unknown))}; known: "
+                                   f"{', '.join(sorted(PLAN_KEYS | set(passed)))}")
         part_id = body.get("part")
         if not isinstance(part_id, int) or isinstance(part_id, bool):
             raise HTTPProblem(422, f"part: expected a part id (an integer, from POST /parts), found {part_id!r}")
@@ -471,7 +480,8 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
             expose=tuple(expose), scoring=body.get("scoring") or "default", units=rev.units,
             material=body.get("material") or rev.material, density=body.get("density"),
             approach_step=float(body.get("approach_step", 15.0)), table_clearance=float(clearance),
-            geometry=bool(body.get("geometry", True)), posing=body.get("posing") or "auto")
+            geometry=bool(body.get("geometry", True)), posing=body.get("posing") or "auto",
+            **{k: body[k] for k in passed if body.get(k) is not None})
         if settings.setup is not None and settings.rest_on is None and "rest_on" in cell.spec and cell.spec["rest_on"] == "all":
             raise HTTPProblem(422, f"cell {cell.name} rests the part on 'all' poses; give rest_on")
         # the CLI's checks of names, numbers and device files (422 on failure), and the digest

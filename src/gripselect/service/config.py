@@ -5,6 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+#: options of ``gripselect plan`` that a plan request passes as they are: those of them
+#: that this gripselect's batch Settings has (checked by Settings.validate, as the batch
+#: checks them), so that the service takes the planner's newer options without a change
+PASS_KEYS = ("handover", "handover_clearance", "min_contact_width")
+
 #: the default upload limit: 64 MiB
 DEFAULT_MAX_UPLOAD = 64 * 1024 * 1024
 

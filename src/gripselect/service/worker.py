@@ -42,6 +42,13 @@ def _cli_error(exc: BaseException) -> str:
     return f"error: {exc}"
 
 
+def _passed(s) -> dict:
+    """The options the service passes as they are (app.PASS_KEYS) that these settings set."""
+    from .config import PASS_KEYS
+
+    return {k: getattr(s, k) for k in PASS_KEYS if getattr(s, k, None) is not None}
+
+
 def plan_in_folder(store, blob: Path, filename: str, settings: dict):
     """(Plan, JSON text) of ``settings`` (a batch Settings dict) for the stored file, as the CLI makes it."""
     from ..batch import Settings
@@ -61,7 +68,7 @@ def plan_in_folder(store, blob: Path, filename: str, settings: dict):
                       grasp_options=GraspOptions(approach_step_deg=s.approach_step, table_clearance=s.table_clearance),
                       material=s.material, density=s.density,
                       limits=Limits.from_env().with_overrides(max_faces=s.max_faces, max_file_mb=s.max_file_mb),
-                      posing=s.posing)
+                      posing=s.posing, **_passed(s))
     finally:
         os.chdir(here)
         link.unlink(missing_ok=True)
