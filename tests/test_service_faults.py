@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("fastapi", reason="the service tests need the [service] extra")
 pytest.importorskip("httpx", reason="the service tests need the [service] extra")
 
-from service_support import CUBE, Server, make_token, migrate, pg_or_skip, wait_for  # noqa: E402
+from service_support import CUBE, SHAFT, Server, make_token, migrate, pg_or_skip, wait_for  # noqa: E402
 
 #: a plan of the cube that takes seconds (every candidate posed, 1° approach steps)
 SLOW = {"gripper": "cdws-gripper", "vise": "cdws-vise", "rest_on": "f4", "posing": "all", "approach_step": 1.0}
@@ -204,9 +204,10 @@ def test_a_dask_scheduler_plans_the_jobs(sqlite_backend):
 
 def test_the_time_limit_fails_a_job_and_a_refused_memory_limit_is_reported(sqlite_backend):
     server = sqlite_backend["start"]("--workers", "1", "--timeout", "0.2", "--lease", "5")
-    part = _upload(server, "LIMITS")
+    with open(SHAFT, "rb") as fh:  # its slow plan takes seconds, far over the limit on any machine
+        part = server.http.post("/parts", files={"file": ("shaft.flat", fh)}, data={"number": "LIMITS"}).json()["id"]
     (worker,) = wait_for(lambda: server.workers(), 30, what="a worker")
-    plan_id = server.http.post("/plans", json={"part": part, **SLOW}).json()["id"]
+    plan_id = server.http.post("/plans", json={"part": part, **SLOW, "rest_on": "auto"}).json()["id"]
     wait_for(lambda: _status(server, plan_id) == "failed", 120, step=0.1, what="the job over its time limit")
     doc = server.http.get(f"/plans/{plan_id}").json()
     assert doc["error"] == "error: planning took longer than the limit of 0.2 s; the worker was killed", doc
