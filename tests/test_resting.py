@@ -46,7 +46,7 @@ def test_rest_on_all_plans_each_pose():
     assert len(plans) == 6
     assert [p.placement.probability for p in plans] == sorted((p.placement.probability for p in plans), reverse=True)
     # standing on a 30 × 12 end the part is 40 tall: the 30 mm pair is gripped at mid-height
-    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "all", "--json"])
+    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "all", "--json"])
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
     assert doc["schema"] == "gripselect.plans/1" and len(doc["plans"]) == 6
@@ -88,7 +88,7 @@ def test_shaft_gets_a_cylinder_grasp():
 
 
 def test_default_scorer_on_the_cube_trial_explains_itself():
-    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2", "--json"])
+    r = CliRunner().invoke(app, ["plan", CUBE, "-g", "cdws-gripper", "-V", "cdws-vise", "--rest-on", "f4", "--expose", "S2", "--json"])
     assert r.exit_code == 0
     doc = json.loads(r.stdout)
     assert doc["scoring"] == "default"
@@ -129,7 +129,7 @@ def test_centre_of_mass_outside_the_hull_is_an_error_not_a_hang():
 
     part = parse_flat(box(4, 3, 2), units="mm")
     mass = part.mass
-    outside = replace(part, mass=MassProperties(volume=mass.volume, centroid=np.array([10.0, 1.5, 1.0]),
+    outside = replace(part, mass_properties=MassProperties(volume=mass.volume, centroid=np.array([10.0, 1.5, 1.0]),
                                                 inertia=mass.inertia, exact=mass.exact))
     with pytest.raises(ReadError, match=r"centre of mass \(10, 1\.5, 1\) mm lies outside the convex hull of its mesh"):
         stable_poses(outside)

@@ -30,10 +30,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import errno
 import hashlib
 import json
+import math
 import os
-import signal
+import re
 import socket
 import stat
 import sys
@@ -67,7 +69,7 @@ __all__ = [
 #: the ``schema`` of every record
 RECORD_SCHEMA = "gripselect.batch/1"
 #: every status a record can have; the first three are plans, the rest are failures
-STATUSES = ("ok", "no_clamp", "no_grip", "error", "timeout", "memory", "crashed")
+STATUSES = ("ok", "no_clamp", "no_grip", "no_handover", "error", "timeout", "memory", "crashed")
 #: statuses of parts that were not planned
 FAILED = ("error", "timeout", "memory", "crashed")
 #: seconds one part may take in a worker (read and plan)
@@ -110,13 +112,20 @@ class Settings:
     geometry: bool = True
     #: best-first posing (``gripselect.plan(posing=…)``): auto, all or best
     posing: str = "auto"
+    #: the hand-over test and its clearance, the least contact width (``gripselect.plan``'s
+    #: ``handover``, ``handover_clearance``, ``min_contact_width``); None: the defaults
+    handover: str | None = None
+    handover_clearance: float | None = None
+    min_contact_width: float | None = None
     #: reading limits (``gripselect.limits``); None: the environment's or the defaults.
     #: They decide whether a part is read, not its plan, so they are not in the settings hash.
     max_faces: int | None = None
     max_file_mb: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "expose", tuple(self.expose))
+        from .arguments import one_or_many
+
+        object.__setattr__(self, "expose", one_or_many("Settings.expose", self.expose))
         for name in ("gripper", "vise"):
             value = getattr(self, name)
             if value is not None and _is_path_like(value) and Path(value).exists():
@@ -140,10 +149,33 @@ class Settings:
         from .devices import MATERIALS, load_gripper, load_setup, load_vise
         from .score import SCORERS
 
-        if self.posing not in ("auto", "all", "best"):
+        from .arguments import number, one_or_many
+
+        for name in ("gripper", "vise", "setup", "rest_on", "units", "material"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, (str, os.PathLike)):
+                raise UsageError(f"Settings.{name}: expected a name or a path (a string), found {value!r} "
+                                 f"({type(value).__name__})")
+        one_or_many("Settings.expose", self.expose)
+        number("Settings.density", self.density, low=0.0, high=30000.0, unit="kg/m³", low_open=True)
+        number("Settings.approach_step", self.approach_step, low=0.0, high=180.0, unit="deg", allow_none=False,
+               low_open=True)
+        number("Settings.table_clearance", self.table_clearance, low=0.0, high=1000.0, unit="mm", allow_none=False)
+        if not isinstance(self.geometry, bool):
+            raise UsageError(f"Settings.geometry: expected True or False, found {self.geometry!r}")
+        if not isinstance(self.posing, str) or self.posing not in ("auto", "all", "best"):
             raise UsageError(f"unknown posing {self.posing!r}; choose one of auto, all, best")
         if self.scoring not in SCORERS:
             raise UsageError(f"unknown scoring {self.scoring!r}; choose one of {', '.join(SCORERS)}")
+        from .handover import HANDOVER_MODES
+
+        if self.handover is not None and self.handover not in HANDOVER_MODES:
+            raise UsageError(f"unknown handover {self.handover!r}; choose one of {', '.join(HANDOVER_MODES)}")
+        for name in ("handover_clearance", "min_contact_width"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or not math.isfinite(value) or value < 0):
+                raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
         if self.material is not None and self.material not in MATERIALS:
             raise UsageError(f"unknown material {self.material!r}; known: {', '.join(sorted(MATERIALS))}")
         if self.density is not None and not (0 < self.density <= 30000):
@@ -162,7 +194,7 @@ class Settings:
             loaded["setup"] = {
                 "rest_on": setup.rest_on, "expose": list(setup.expose), "yaw_deg": setup.yaw_deg,
                 "position_mm": list(setup.position_mm), "material": setup.material, "density": setup.density,
-                "acceleration": setup.acceleration,
+                "acceleration": setup.acceleration, "handover_clearance": setup.handover_clearance,
             }
         return loaded
 
@@ -251,7 +283,12 @@ def discover(inputs: Iterable[str | Path], suffixes: Iterable[str] | None = None
 
 
 def file_sha256(path: str | Path) -> str:
-    """sha256 (hex) of a file's content.  OSError if it cannot be read."""
+    """sha256 (hex) of a file's content.  OSError if it cannot be read, or is not a
+    regular file (a pipe would block the batch before any worker starts)."""
+    st = os.stat(path)
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) else "not a file"
+        raise OSError(errno.EINVAL, f"not a regular file ({kind})")
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -273,27 +310,14 @@ class _Known:
 
 
 def _reasons(record: Mapping) -> tuple[str, ...]:
-    """Why a part was not planned, as stable codes: the failure codes that eliminated the
-    infeasible device's candidates, the error's type, or the signal of a crash."""
-    status = record.get("status")
-    if status in ("no_clamp", "no_grip"):
-        docs = record.get("plan") or {}
-        plans = docs.get("plans", [docs]) if isinstance(docs, dict) else []
-        side = "clamp" if status == "no_clamp" else "grip"
-        codes: set[str] = set()
-        for doc in plans[:1] if plans else []:
-            cands = doc.get("candidates") or []
-            if not cands:
-                codes.add("no_candidates")
-            for c in cands:
-                ev = c.get(side) or {}
-                codes.update(f.get("code", "?") for f in ev.get("failures", []))
-        return tuple(sorted(codes))
-    if status in ("timeout", "memory"):
-        return (status,)
-    if status in FAILED:
-        return (str(record.get("error_type") or status),)
-    return ()
+    """Why a part was not planned, as one stable code: the deciding reason
+    (:func:`gripselect.summary.deciding_reason`: the first failure of the infeasible
+    device's best refused candidate, ``interference``, ``no_candidates``), the error's
+    type, or the signal of a crash.  () for a part planned ok."""
+    from .summary import deciding_reason
+
+    why = deciding_reason(record)
+    return (str(why["code"]),) if why else ()
 
 
 def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[tuple[str, str, str], _Known], int]:
@@ -330,6 +354,43 @@ def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[t
             done[key] = _Known(str(rec.get("path")), str(rec.get("status")), _reasons(rec),
                                            float(rec.get("seconds") or 0.0))
     return done, bad
+
+
+def _check_output(path: Path, inputs) -> None:
+    """Refuse an output that would overwrite or append to anything but a batch's own
+    JSONL: one of the inputs, a file that is not JSONL records, or a non-regular file."""
+    try:
+        target = path.resolve()
+    except (OSError, RuntimeError) as exc:
+        raise UsageError(f"-o {path}: cannot resolve the path ({exc})") from None
+    for p in inputs:
+        try:
+            same = Path(p).resolve() == target
+        except (OSError, RuntimeError):
+            same = False
+        if same:
+            raise UsageError(f"-o {path} is one of the parts to plan; give a new .jsonl file for the records")
+    if not path.exists():
+        return
+    if not path.is_file():
+        raise UsageError(f"-o {path} is not a regular file; give a .jsonl file for the records")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(65536)
+    except OSError as exc:
+        raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
+    first = next((line for line in head.splitlines() if line.strip()), None)
+    if first is None:
+        return  # empty: a new output
+    try:
+        doc = json.loads(first)
+    except ValueError:
+        doc = None
+    # a crash in the middle of the first record leaves its start
+    cut_short = doc is None and re.match(rb'\s*\{\s*"schema"\s*:\s*"gripselect\.', first) is not None
+    if not cut_short and (not isinstance(doc, dict) or "status" not in doc):
+        raise UsageError(f"-o {path} exists and is not a batch's JSONL records (its first line is not a record); "
+                         "give a new file, it is never appended to")
 
 
 class _Output:
@@ -426,8 +487,34 @@ def _set_memory_limit(memory_mb: float | None) -> str | None:
     return None
 
 
-def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
-    """Plan one part in this process: (status, the plan/1 dict (or plans/1), timings)."""
+def _write_reports(result, reports: Mapping[str, str] | None, out: dict) -> None:
+    """Write the part's HTML report and PNG picture (``reports``: {"html": path, "png":
+    path}) for the plan ``result``; put the paths written in ``out["reports"]`` and any
+    failure in ``out["report_error"]`` (the plan stands either way)."""
+    if not reports or result is None:
+        return
+    from .report.html import write_html, write_png
+
+    written = {}
+    try:
+        for kind, writer in (("html", write_html), ("png", write_png)):
+            if reports.get(kind):
+                writer(result, reports[kind])
+                written[kind] = reports[kind]
+    except MemoryError:
+        raise
+    except Exception as exc:  # a report that cannot be drawn must not lose the plan
+        out["report_error"] = f"{type(exc).__name__}: {exc}"
+    out["reports"] = written or None
+
+
+def _plan_part(path: str, options: Mapping, reports: Mapping[str, str] | None = None,
+               out: dict | None = None) -> tuple[str, dict, dict]:
+    """Plan one part in this process: (status, the plan/1 dict (or plans/1), timings).
+    With ``reports`` ({"html": path, "png": path}) also write the report and picture of
+    the plan (for ``--rest-on all``: the first stable pose with status ok, else the
+    first), noting the paths in ``out``."""
+    out = {} if out is None else out
     from .planner import plan, plan_all
     from .poses import GraspOptions
     from .readers import read_part
@@ -435,7 +522,9 @@ def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
 
     s = Settings.from_dict(options)
     kwargs = dict(gripper=s.gripper, vise=s.vise, setup=s.setup, expose=list(s.expose), scoring=s.scoring,
-                  geometry=s.geometry, material=s.material, density=s.density,
+                  geometry=s.geometry, material=s.material, density=s.density, handover=s.handover,
+                  handover_clearance=s.handover_clearance, min_contact_width=s.min_contact_width,
+                  suggest=False,  # the other-vise suggestion is one plan per built-in vise
                   grasp_options=GraspOptions(approach_step_deg=s.approach_step, table_clearance=s.table_clearance))
     rest = s.rest_on
     read_kwargs = {}
@@ -462,9 +551,13 @@ def _plan_part(path: str, options: Mapping) -> tuple[str, dict, dict]:
                     timings[k] = timings.get(k, 0.0) + v
         statuses = [p.selection.status for p in plans]
         status = "ok" if "ok" in statuses else (statuses[0] if statuses else "no_grip")
+        if plans:
+            _write_reports(plans[statuses.index(status)] if status in statuses else plans[0], reports, out)
         return status, {"schema": "gripselect.plans/1", "plans": [plan_to_dict(p) for p in plans]}, timings
     result = plan(path, rest_on=s.rest_on, units=s.units, **kwargs)
-    return result.selection.status, plan_to_dict(result), dict(result.timings)
+    doc = plan_to_dict(result)
+    _write_reports(result, reports, out)
+    return result.selection.status, doc, dict(result.timings)
 
 
 def _run_task(task: Mapping) -> dict:
@@ -477,7 +570,7 @@ def _run_task(task: Mapping) -> dict:
     out: dict = {"op": "result", "id": task["id"], "status": "error", "error": None, "error_type": None,
                  "plan": None, "timings": None, "restart": False}
     try:
-        status, doc, timings = _plan_part(task["path"], task["options"])
+        status, doc, timings = _plan_part(task["path"], task["options"], task.get("reports"), out)
         out.update(status=status, plan=doc, timings=timings)
     except MemoryError:
         gc.collect()
@@ -501,19 +594,11 @@ def _run_task(task: Mapping) -> dict:
 
 
 def _die_with_parent(parent: int | None) -> None:
-    """Linux: have the kernel kill this worker when the process that started it dies, so
-    that a worker stuck in OCCT does not outlive a killed batch."""
-    if parent is None or not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
+    """The kernel kills this worker when the batch that started it dies (see
+    :func:`gripselect.isolation.die_with_parent`)."""
+    from .isolation import die_with_parent
 
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
-    except Exception:  # pragma: no cover - no prctl
-        return
-    if os.getppid() != parent:  # the parent died before prctl
-        os._exit(1)
+    die_with_parent(parent)
 
 
 def _worker_main(fd: int, memory_mb: float | None, cad: bool, parent: int | None = None) -> None:
@@ -553,14 +638,9 @@ def _worker_main(fd: int, memory_mb: float | None, cad: bool, parent: int | None
 
 
 def _signal_name(returncode: int | None) -> str:
-    if returncode is None:
-        return "unknown"
-    if returncode < 0:
-        try:
-            return signal.Signals(-returncode).name
-        except ValueError:
-            return f"signal {-returncode}"
-    return f"exit {returncode}"
+    from .isolation import signal_name
+
+    return signal_name(returncode)
 
 
 _MEMORY_MARKS = ("MemoryError", "bad_alloc", "Cannot allocate memory", "out of memory", "Standard_OutOfMemory")
@@ -634,10 +714,9 @@ class _Worker:
         return self.task is not None and bool(t) and now - self.t0 > t
 
     def kill(self) -> None:
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
+        from .isolation import kill_group
+
+        kill_group(self.proc.pid)
         try:
             self.proc.wait(timeout=10)
         except Exception:
@@ -855,10 +934,10 @@ def _dask_task(task: dict, limits: dict, cad: bool) -> dict:
 
 def _dask_pool(tasks: Sequence[dict], scheduler: str, limits: WorkerLimits, cad: bool) -> Iterator[tuple[dict, dict]]:
     """Run the tasks on a dask.distributed cluster; yield (task, reply) as each ends."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - a dependency
-        raise UsageError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    from .extras import require
+
+    distributed = require("distributed", "cluster", "batch --scheduler")
+    Client, as_completed = distributed.Client, distributed.as_completed
     try:
         client = Client(scheduler, timeout="30s")
     except Exception as exc:
@@ -925,7 +1004,14 @@ def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
-def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limits: WorkerLimits) -> dict:
+def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limits: WorkerLimits,
+            full: bool = False) -> dict:
+    """The record of one part; its plan compact (gripselect.plan-summary/1) unless ``full``."""
+    plan = reply.get("plan")
+    if plan is not None and not full:
+        from .summary import compact_plan
+
+        plan = compact_plan(plan)
     rec = {
         "schema": RECORD_SCHEMA,
         "path": task["display"],
@@ -937,7 +1023,7 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
         "seconds": round(float(reply["seconds"]), 6) if reply.get("seconds") is not None else None,
         "cpu_seconds": round(float(reply["cpu_seconds"]), 6) if reply.get("cpu_seconds") is not None else None,
         "timings_s": ({k: round(float(v), 6) for k, v in reply["timings"].items()} if reply.get("timings") else None),
-        "plan": reply.get("plan"),
+        "plan": plan,
         "worker": reply.get("worker"),
         "finished": _now(),
         "options": settings.to_dict(),
@@ -946,6 +1032,10 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
     }
     if reply.get("traceback"):
         rec["traceback"] = reply["traceback"]
+    if task.get("reports") is not None:  # batch --reports
+        rec["reports"] = reply.get("reports")
+        if reply.get("report_error"):
+            rec["report_error"] = reply["report_error"]
     return rec
 
 
@@ -960,6 +1050,8 @@ def run_batch(
     retry_failed: bool = False,
     progress: bool | Callable[[Mapping], None] = True,
     console=None,
+    full: bool = False,
+    reports: str | Path | None = None,
 ) -> BatchSummary:
     """Plan every part under ``inputs``, appending one record per part to ``output``.
 
@@ -969,11 +1061,22 @@ def run_batch(
         same (absolute) path on the cluster's machines.
     limits : per-part time and memory limits.
     retry_failed : plan again the parts whose earlier record is a failure.
+    full : keep each part's whole plan (gripselect.plan/1, ≈ 30 KB) in its record; by
+        default a record keeps the compact summary (gripselect.plan-summary/1: the
+        selection with its poses, the deciding reason, counts per status and code).
+    reports : a folder: each planned part's HTML report and PNG picture are also
+        written there, as ``STEM.html`` and ``STEM.png`` (``STEM-<8 hex digits of the path's sha256>``
+        when two parts of the batch share a stem), and the record's ``reports`` names them
+        (``gripselect summary`` links them).  Needs the report extra (plotly, matplotlib).
     progress : True for a rich progress bar on stderr, False for none, or a callable
         that receives each record as it is written.
     Raises a GripselectError (UsageError, DeviceError, …) for bad settings or inputs
     before any part is planned.
     """
+    if not isinstance(settings, Settings):
+        raise UsageError(f"settings: expected a gripselect.batch.Settings, found {settings!r} ({type(settings).__name__})")
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]  # one file or folder, not its characters
     loaded = settings.validate()
     digest = settings.digest(loaded)
     paths = discover(inputs)
@@ -984,7 +1087,19 @@ def run_batch(
         raise UsageError(f"--jobs must be at least 1, found {jobs}")
     if limits.timeout_s is not None and limits.timeout_s <= 0:
         raise UsageError(f"--timeout must be positive, found {limits.timeout_s:g}")
+    report_dir = None
+    if reports is not None:
+        from .extras import check_outputs
+
+        check_outputs(html=True, png=True)
+        report_dir = Path(reports).resolve()
+        try:
+            report_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--reports {reports}: cannot create the folder ({exc.strerror or exc})") from None
+        stems = Counter(p.stem for p in paths)
     out_path = Path(output)
+    _check_output(out_path, paths)
     out = _Output(out_path)
     try:
         done, malformed = load_done(out_path, retry_failed=retry_failed)
@@ -1010,8 +1125,12 @@ def run_batch(
                 summary.statuses[known.status] += 1
                 summary.reasons.update(known.reasons)
                 continue
-            tasks.append({"id": i, "path": display, "display": display, "sha256": sha,
-                          "options": settings.to_dict()})
+            task = {"id": i, "path": display, "display": display, "sha256": sha, "options": settings.to_dict()}
+            if report_dir is not None:
+                tag = hashlib.sha256(display.encode("utf-8")).hexdigest()[:8]  # of the path: stable on reruns
+                stem = p.stem if stems[p.stem] == 1 else f"{p.stem}-{tag}"
+                task["reports"] = {"html": str(report_dir / f"{stem}.html"), "png": str(report_dir / f"{stem}.png")}
+            tasks.append(task)
         cad = any(Path(t["path"]).suffix.lower() in _CAD_SUFFIXES for t in tasks)
         if not tasks:
             source: Iterator[tuple[dict, dict]] = iter(())
@@ -1027,7 +1146,7 @@ def run_batch(
             if bar:
                 bar.start()
             for task, reply in source:
-                rec = _record(task, reply, settings, digest, limits)
+                rec = _record(task, reply, settings, digest, limits, full)
                 out.write(rec)
                 summary.planned += 1
                 summary.statuses[rec["status"]] += 1
@@ -1115,7 +1234,7 @@ def summary_tables(summary: BatchSummary) -> list:
         t.add_row("[dim]throughput[/dim]", f"{summary.throughput:.2f} parts/s", f"{summary.seconds:.1f} s")
     tables = [t]
     if summary.reasons:
-        r = Table(title="reasons: failure codes and errors (parts per code)")
+        r = Table(title="deciding reasons (one per part)", min_width=36)
         r.add_column("code")
         r.add_column("parts", justify="right")
         for code, n in summary.reasons.most_common():

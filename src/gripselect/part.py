@@ -58,6 +58,8 @@ class Face:
         False for a hole; None for other kinds.
     label : ``x-y``, ``y-z``, ``z-x`` or ``oblique`` for planes; ``curved`` otherwise.
     edges : names of the edges bounding the face.
+    cad_name : the face's own name in the file (a named STEP ADVANCED_FACE), else None.
+    color : the face's colour in the file, ``#rrggbb`` (its own, else its solid's), else None.
     """
 
     name: str
@@ -76,6 +78,16 @@ class Face:
     radius: float | None = None
     convex: bool | None = None
     edges: tuple[str, ...] = ()
+    cad_name: str | None = None
+    color: str | None = None
+
+    def __repr__(self) -> str:
+        def v(a):
+            return "(" + ", ".join(f"{x:.3g}" for x in np.asarray(a).ravel()) + ")"
+
+        geo = (f", normal {v(self.normal)}" if self.normal is not None else
+               f", axis {v(self.axis)}, radius {self.radius:.4g} mm" if self.axis is not None and self.radius is not None else "")
+        return f"<Face {self.name} {self.surface_type} {self.label}, area {self.area:.4g} mm²{geo}>"
 
     def __post_init__(self) -> None:
         if self.kind not in FACE_KINDS:
@@ -176,27 +188,86 @@ class MassProperties:
     inertia: np.ndarray
     exact: bool
 
+    def mass(self, density: float | str) -> float:
+        """The mass at ``density``: kg/m³ (7850) or a material name (``steel``, see
+        :data:`gripselect.devices.MATERIALS`).
+
+        Returns
+        -------
+        float, kg
+
+        Raises
+        ------
+        UsageError
+            for a density that is not a positive finite number, or an unknown material
+            (with the nearest name: "did you mean …").
+        """
+        return self.volume * 1e-9 * _density(density)
+
+    __call__ = mass  # part.mass(7850): part.mass is this object
+
+    def __repr__(self) -> str:
+        c = ", ".join(f"{x:.4g}" for x in np.asarray(self.centroid).ravel())
+        return f"<MassProperties volume {self.volume:.6g} mm³, centroid ({c}) mm, {'exact' if self.exact else 'from the mesh'}>"
+
+
+def _density(density) -> float:
+    """kg/m³ from a number or a material name; UsageError otherwise."""
+    from .errors import UsageError
+
+    if isinstance(density, str):
+        from .devices import MATERIALS
+        from .suggest import did_you_mean
+
+        if density not in MATERIALS:
+            raise UsageError(f"unknown material {density!r}{did_you_mean(density, MATERIALS)}; "
+                             f"known: {', '.join(sorted(MATERIALS))}")
+        return float(MATERIALS[density])
+    if isinstance(density, bool) or not isinstance(density, (int, float)) or not math.isfinite(density) or density <= 0:
+        raise UsageError(f"density must be a positive number of kg/m³ or a material name, found {density!r}")
+    return float(density)
+
 
 def mass_from_mesh(vertices: np.ndarray, triangles: np.ndarray) -> MassProperties:
     """Volume, centroid and inertia of a closed, outward-oriented triangle mesh.
 
     vertices : (n, 3) float mm.  triangles : (m, 3) int.
-    Uses the divergence theorem over the boundary (trimesh's mass properties), so it is
-    exact for a polyhedron and independent of how the faces are split into triangles.
+    The divergence theorem over the boundary: each triangle with the origin spans a
+    signed tetrahedron, and the volume integrals of 1, x, x² and xy are sums of
+    polynomials of its corners (D. Eberly, "Polyhedral Mass Properties (Revisited)",
+    2002; the same integrals as trimesh's ``mass_properties``, in numpy here so the
+    flat-file and mesh paths need not import trimesh).  Exact for a polyhedron, and
+    independent of how the faces are split into triangles.  The inertia is about the
+    centroid, for unit density (mm⁵).
     """
-    import trimesh
-
-    mesh = trimesh.Trimesh(vertices=vertices, faces=triangles, process=False)
-    props = mesh.mass_properties
-    volume = float(props["volume"])
+    tri = np.asarray(vertices, dtype=float)[np.asarray(triangles, dtype=np.intp)]  # (m, 3 corners, 3 axes)
+    if tri.size == 0:
+        raise ValueError("the boundary has no triangles")
+    w0, w1, w2 = tri[:, 0], tri[:, 1], tri[:, 2]  # (m, 3): x, y, z of each corner
+    d = np.cross(w1 - w0, w2 - w0)
+    t0 = w0 + w1
+    f1 = t0 + w2
+    t1 = w0 * w0
+    t2 = t1 + w1 * t0
+    f2 = t2 + w2 * f1
+    f3 = w0 * t1 + w1 * t2 + w2 * f2
+    g0, g1, g2 = f2 + w0 * (f1 + w0), f2 + w1 * (f1 + w1), f2 + w2 * (f1 + w2)
+    volume = float((d[:, 0] * f1[:, 0]).sum() / 6.0)
     if not math.isfinite(volume) or volume <= 0:
         raise ValueError(f"the boundary encloses no positive volume (volume {volume:g} mm³)")
-    return MassProperties(
-        volume=volume,
-        centroid=np.asarray(props["center_mass"], dtype=float),
-        inertia=np.asarray(props["inertia"], dtype=float),
-        exact=False,
-    )
+    first = (d * f2).sum(axis=0) / 24.0  # ∫x, ∫y, ∫z
+    second = (d * f3).sum(axis=0) / 60.0  # ∫x², ∫y², ∫z²
+    # ∫xy, ∫yz, ∫zx
+    nxt = [1, 2, 0]
+    cross = np.array([(d[:, k] * (w0[:, nxt[k]] * g0[:, k] + w1[:, nxt[k]] * g1[:, k] + w2[:, nxt[k]] * g2[:, k])).sum()
+                      for k in range(3)]) / 120.0
+    c = first / volume
+    xx, yy, zz = second - volume * c * c
+    xy = cross[0] - volume * c[0] * c[1]
+    yz = cross[1] - volume * c[1] * c[2]
+    zx = cross[2] - volume * c[2] * c[0]
+    inertia = np.array([[yy + zz, -xy, -zx], [-xy, xx + zz, -yz], [-zx, -yz, xx + yy]])
+    return MassProperties(volume=volume, centroid=c, inertia=inertia, exact=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,9 +283,13 @@ class Part:
     faces : every face, in the source's order.
     vertices : (n, 3) float mm, mesh vertices.  triangles : (m, 3) int, outward-oriented.
     triangle_face : (m,) int, the index of the face each triangle belongs to.
-    mass : volume, centroid, inertia.
-    entities : maps every nameable entity (faces, surfaces, edges, loops, regions) to the
-        names of the faces it touches; used to resolve ``--expose`` and ``--rest-on``.
+    mass_properties : volume, centroid, inertia (:class:`MassProperties`, per unit density).
+    mass : the same object, callable: ``part.mass(7850)`` or ``part.mass("steel")`` is
+        the mass in kg (``part.mass.volume`` also still works).
+    trimesh : the boundary as a ``trimesh.Trimesh``.
+    entities : maps every nameable entity (faces, surfaces, edges, loops, regions, and
+        the file's face colours ``#rrggbb``) to the names of the faces it touches; used to
+        resolve ``--expose``, ``--expose-color`` and ``--rest-on``.
     warnings : what the reader repaired or approximated.
     """
 
@@ -227,7 +302,7 @@ class Part:
     vertices: np.ndarray
     triangles: np.ndarray
     triangle_face: np.ndarray
-    mass: MassProperties
+    mass_properties: MassProperties
     entities: Mapping[str, tuple[str, ...]]
     warnings: tuple[str, ...] = ()
     meta: Mapping[str, object] = field(default_factory=dict)
@@ -238,31 +313,79 @@ class Part:
         return {f.name: f for f in self.faces}
 
     def face(self, name: str) -> Face:
+        """The face called ``name`` (``f4``, ``r2``).
+
+        Returns
+        -------
+        Face
+
+        Raises
+        ------
+        SetupError
+            when the part has no such face (the message gives the range of its names).
+        """
         try:
             return self.face_by_name[name]
         except KeyError:
             raise SetupError(f"part {self.name} has no face {name!r} (faces: {_name_range(self.faces)})") from None
 
     def resolve(self, entity: str) -> tuple[str, ...]:
-        """The faces an entity name touches: a face itself, a surface's faces, an edge's faces."""
+        """The faces an entity name touches: a face itself, a surface's faces, an edge's faces.
+
+        Returns
+        -------
+        tuple of str, face names
+
+        Raises
+        ------
+        SetupError
+            when the part names no such entity (the message lists the kinds it names).
+        """
+        if entity.startswith("#"):
+            return self._faces_of_color(entity)
         try:
             return self.entities[entity]
         except KeyError:
-            kinds = sorted({_kind_of(k) for k in self.entities})
+            kinds = sorted({_kind_of(k) for k in self.entities if not k.startswith("#")})
             raise SetupError(
                 f"part {self.name} has no entity {entity!r}; it names {', '.join(kinds)}"
             ) from None
 
+    def _faces_of_color(self, color: str) -> tuple[str, ...]:
+        """The faces of a colour ``#RRGGBB`` (any case, or ``#rgb``) the file gave them."""
+        want = normalise_color(color)
+        if want is None:
+            raise SetupError(f"{color!r} is not a colour: expected #RRGGBB, like '#ff0000'")
+        if want in self.entities:
+            return self.entities[want]
+        have = sorted(k for k in self.entities if k.startswith("#"))
+        if not have:
+            raise SetupError(f"part {self.name} has no face of colour {want}: its file gives its faces no colours")
+        raise SetupError(f"part {self.name} has no face of colour {want}; its faces' colours are {', '.join(have)}")
+
     # -- derived geometry -------------------------------------------------------------
+    @property
+    def mass(self) -> MassProperties:
+        """The mass properties, callable for kg: ``part.mass(density)`` with density in
+        kg/m³ or a material name returns kg; ``part.mass.volume`` etc. are
+        :attr:`mass_properties`' fields."""
+        return self.mass_properties
+
     @property
     def volume(self) -> float:
         """mm³"""
-        return self.mass.volume
+        return self.mass_properties.volume
 
     @property
     def centroid(self) -> np.ndarray:
         """(3,) mm, the centre of volume."""
-        return self.mass.centroid
+        return self.mass_properties.centroid
+
+    def __repr__(self) -> str:
+        planar = len(self.planar_faces)
+        size = " × ".join(f"{x:.4g}" for x in self.bounds[1] - self.bounds[0])
+        return (f"<gripselect.Part {self.name!r} ({self.format}, {self.units}): {len(self.faces)} faces "
+                f"({planar} planar), {len(self.triangles)} triangles, {size} mm, volume {self.volume:.6g} mm³>")
 
     @cached_property
     def bounds(self) -> np.ndarray:
@@ -328,7 +451,7 @@ class Part:
             "volume_mm3": self.volume,
             "centroid_mm": self.centroid.tolist(),
             "bounds_mm": self.bounds.tolist(),
-            "mass_exact": self.mass.exact,
+            "mass_exact": self.mass_properties.exact,
             "warnings": list(self.warnings),
         }
 
@@ -351,6 +474,17 @@ def _kind_of(name: str) -> str:
         "r": "regions r…",
         "s": "shells s…",
     }.get(prefix, f"{prefix}…")
+
+
+def normalise_color(text: str) -> str | None:
+    """``#RRGGBB`` or ``#rgb`` (any case) → ``#rrggbb``; None if ``text`` is not one."""
+    t = text.strip().lower()
+    h = t[1:] if t.startswith("#") else ""
+    if len(h) == 3:
+        h = "".join(c * 2 for c in h)
+    if len(h) != 6 or any(c not in "0123456789abcdef" for c in h):
+        return None
+    return "#" + h
 
 
 def make_part(
@@ -415,7 +549,7 @@ def make_part(
         vertices=readonly(vertices),
         triangles=readonly(triangles),
         triangle_face=readonly(triangle_face),
-        mass=mass,
+        mass_properties=mass,
         entities=ents,
         warnings=tuple(warnings),
         meta=dict(meta or {}),

@@ -9,25 +9,27 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 from .constraints import Evaluation, coarse_clamps, coarse_grips, part_mass, pose_clamp, pose_grip
 from .devices import Gripper, Setup, Vise, load_gripper, load_vise, MATERIALS
-from .errors import UsageError
+from .errors import GripselectError, UsageError
 from .extract import CANDIDATE_KINDS, Candidate, extract
 from .part import Part
 from .score import SCORERS, Score, seed_score
-from .poses import Load
+from .geometry import compose
+from .poses import GraspOptions, Load
 from .select import Ranking, Selection, select
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 from .world import Placement, place
 
-__all__ = ["Plan", "plan", "plan_all", "STAGES"]
+__all__ = ["Plan", "Selected", "plan", "plan_all", "STAGES"]
 
 STAGES = ("read", "faces", "extract", "filter", "score", "select")
 POSING = ("auto", "all", "best")
@@ -38,6 +40,19 @@ LARGE_PART_FACES = 500
 #: with posing="auto", every candidate is posed when at most this many evaluations
 #: (grips + clamps) pass the coarse filters
 AUTO_POSE_ALL = 60
+
+
+class Selected(NamedTuple):
+    """The selected grip or clamp: its :class:`Candidate` and its chosen pose (a
+    :class:`~gripselect.poses.GraspPose` or :class:`~gripselect.poses.ClampPose`; None
+    when the plan was made without poses, ``geometry=False``)."""
+
+    candidate: Candidate
+    pose: object | None
+
+    def __repr__(self) -> str:
+        c = self.candidate
+        return f"<Selected #{c.id} {c.faces[0]} & {c.faces[1]}, {c.width:.4g} mm, pose {'none' if self.pose is None else 'set'}>"
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +79,7 @@ class Plan:
     selection: Selection
     timings: Mapping[str, float]
     notes: tuple[str, ...] = ()
+    stable_poses: tuple = ()
 
     def candidate(self, cid: int) -> Candidate:
         return self.candidates[cid - 1]
@@ -72,13 +88,43 @@ class Plan:
     def feasible(self) -> bool:
         return self.selection.status == "ok"
 
+    def _selected(self, cid, evals, index) -> Selected | None:
+        if cid is None or evals is None:
+            return None
+        ev = next(e for e in evals if e.candidate == cid)
+        return Selected(self.candidate(cid), ev.poses[index] if index is not None and ev.poses else None)
 
-def _interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluation, gripper, vise):
-    """(why, grip pose, clamp pose): the thesis' shared-face test, then, with poses, the
-    fingers at the grasp against the vise (jaws, parallels, bed) at the clamp."""
-    shared = set(cg.faces) & set(cc.faces)
-    if shared:
-        return f"shares face {', '.join(sorted(shared))} with clamp #{clamp.candidate}", None, None
+    @property
+    def selected_grip(self) -> Selected | None:
+        """The selected grip: ``(candidate, pose)`` (a :class:`Selected`), or None when
+        no grip was selected (no gripper, or nothing feasible)."""
+        return self._selected(self.selection.grip, self.grips, self.selection.grip_pose)
+
+    @property
+    def selected_clamp(self) -> Selected | None:
+        """The selected clamp: ``(candidate, pose)`` (a :class:`Selected`), or None when
+        no clamp was selected (no vise, or nothing feasible)."""
+        return self._selected(self.selection.clamp, self.clamps, self.selection.clamp_pose)
+
+    def __repr__(self) -> str:
+        sel = self.selection
+        parts = [f"part {self.part.name!r}", f"{len(self.candidates)} candidates", f"status {sel.status}"]
+        if sel.grip is not None:
+            parts.append(f"grip #{sel.grip}")
+        if sel.clamp is not None:
+            parts.append(f"clamp #{sel.clamp}")
+        return f"<gripselect.Plan({', '.join(parts)})>"
+
+
+def _faces_interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluation, gripper, vise):
+    """(why, grip pose, clamp pose) under ``handover="faces"``: the thesis' shared-face
+    test, then, with poses, the fingers at the grasp against the vise (jaws, parallels,
+    bed) at the clamp."""
+    from .handover import faces_conflict
+
+    shared = faces_conflict(cg.faces, cc.faces, clamp.candidate)
+    if shared is not None:
+        return shared.message, None, None
     if not grip.poses or not clamp.poses:
         return None, (0 if grip.poses else None), (0 if clamp.poses else None)
     from .collision import boxes_collide, gripper_boxes, vise_boxes
@@ -96,6 +142,130 @@ def _interference(cg: Candidate, grip: Evaluation, cc: Candidate, clamp: Evaluat
     n = len(grip.poses) * len(clamp.poses)
     return (f"at all {n} pose pairs the gripper would collide with the vise at handover "
             f"(e.g. {example[0]} with {example[1]})"), None, None
+
+
+#: at the hand-over, grasps are re-posed against the jaw tops for this many of a
+#: clamp's best poses
+REPOSE_CLAMP_POSES = 2
+
+
+class _Handover:
+    """The geometric hand-over test of one plan (``handover="geometry"``), with the
+    grasps re-posed for the vise where the table's poses all collide.
+
+    ``__call__(grip, clamp)`` → (why, grip pose index, clamp pose index), the
+    interference function :func:`gripselect.select.select` takes.  Grasp poses found
+    for the hand-over are kept in ``extra[grip id]`` and appended to that grip's poses
+    in the plan (their index counts on from the table's poses).
+    """
+
+    def __init__(self, by_id, gripper, vise, clearance, repose):
+        self.by_id = by_id
+        self.gripper = gripper
+        self.vise = vise
+        self.clearance = clearance
+        self.repose = repose  # (candidate, clamp pose) -> list of GraspPose, or None
+        self.extra: dict[int, list] = {}
+        self.conflicts: dict[tuple[int, int], object] = {}
+        self._tried: set = set()
+
+    def __call__(self, grip: Evaluation, clamp: Evaluation):
+        from .handover import conflict
+
+        cg, cc = self.by_id[grip.candidate], self.by_id[clamp.candidate]
+        if not grip.poses or not clamp.poses:
+            return None, (0 if grip.poses else None), (0 if clamp.poses else None)
+        first = None
+        for j, cp in enumerate(clamp.poses):
+            for i, gp in enumerate(list(grip.poses) + self.extra.get(grip.candidate, [])):
+                why = conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance)
+                if why is None:
+                    return None, i, j
+                first = first or why
+        if self.repose is not None:
+            for j, cp in enumerate(clamp.poses[:REPOSE_CLAMP_POSES]):
+                key = (grip.candidate, clamp.candidate, j)
+                if key in self._tried:
+                    continue
+                self._tried.add(key)
+                for gp in self.repose(cg, cp):
+                    if conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance) is None:
+                        extra = self.extra.setdefault(grip.candidate, [])
+                        extra.append(gp)
+                        return None, len(grip.poses) + len(extra) - 1, j
+        self.conflicts[(grip.candidate, clamp.candidate)] = first
+        n = len(grip.poses) * len(clamp.poses)
+        return f"at all {n} pose pairs, e.g. {first.message}", None, None
+
+
+def _explain_handover(selection: Selection, part: Part, by_id, grips, clamps, ho, gripper, vise, clearance,
+                      replan: dict | None) -> Selection:
+    """A ``no_handover`` selection with what would fix it, as measured facts: how much
+    of the part the best clamp leaves above the jaws, what the best pair collides with
+    and how much higher it would have to be, and which other built-in vise works."""
+    import dataclasses
+
+    from .geometry import transform_points
+
+    out: list[str] = []
+    c_ev = clamps[selection.clamp - 1] if selection.clamp is not None else None
+    g_ev = grips[selection.pick_grip - 1] if selection.pick_grip is not None else None
+    if c_ev is not None and c_ev.poses:
+        cp = c_ev.poses[0]
+        top = float(transform_points(cp.part2vise, part.vertices)[:, 2].max())
+        free = top - vise.grip_band
+        opts = GraspOptions()
+        need = opts.table_clearance + gripper.tip_margin + gripper.min_contact_width
+        out.append(f"clamp #{c_ev.candidate} leaves {max(0.0, free):.1f} mm of the part free above the jaws; a grasp "
+                   f"above them needs at least {need:.1f} mm ({opts.table_clearance:g} mm clearance + "
+                   f"{gripper.tip_margin:g} mm fingertip margin + {gripper.min_contact_width:g} mm of contact)")
+        why = None if ho is None or g_ev is None else ho.conflicts.get((g_ev.candidate, c_ev.candidate))
+        if why is not None and why.kind == "bodies" and why.depth > 0 and "jaw" in why.message:
+            lift = why.depth + opts.table_clearance
+            left = cp.depth - lift
+            if left >= vise.min_clamp_depth:
+                out.append(f"grip #{g_ev.candidate} at clamp #{c_ev.candidate}: {why.message}; its lowest point is "
+                           f"{why.depth:.1f} mm below the jaw tops, so parallels {lift:.1f} mm taller would clear "
+                           f"them (the clamp depth would then be {left:.1f} mm)")
+            else:
+                out.append(f"grip #{g_ev.candidate} at clamp #{c_ev.candidate}: {why.message}; its lowest point is "
+                           f"{why.depth:.1f} mm below the jaw tops, more than taller parallels can make up (the "
+                           f"clamp depth is {cp.depth:.1f} mm, the minimum {vise.min_clamp_depth:g} mm)")
+        elif why is not None:
+            out.append(f"grip #{g_ev.candidate} at clamp #{c_ev.candidate}: {why.message}")
+    if replan is not None:
+        from .devices import builtin_devices, load_device
+
+        for name in sorted(builtin_devices()):
+            if name == vise.name:
+                continue
+            try:
+                other = load_device(name)
+            except GripselectError:
+                continue
+            if not isinstance(other, Vise):
+                continue
+            try:
+                alt = plan(part, gripper=gripper, vise=other, suggest=False, **replan)
+            except GripselectError:
+                continue
+            if alt.selection.status == "ok":
+                out.append(f"the built-in vise {name} works with this gripper (clamp #{alt.selection.clamp}, "
+                           f"grip #{alt.selection.grip})")
+    return dataclasses.replace(selection, suggestions=tuple(out))
+
+
+def _memo(part: Part, key: tuple, make):
+    """What does not depend on the devices (stable poses, candidates, the collision
+    scene), computed once per part and kept on it: a second plan of the same Part with
+    other devices (or the no_handover suggestions' plans) reuses it.  Everything kept is
+    immutable."""
+    cache = part.__dict__.setdefault("_plan_memo", {})
+    if key not in cache:
+        if len(cache) > 16:
+            cache.clear()
+        cache[key] = make()
+    return cache[key]
 
 
 def _scorers(part, by_id, gripper, vise, load, scoring, geometry):
@@ -153,8 +323,31 @@ def _device(value, loader):
     return loader(value)
 
 
+def _as_part(part, units, solid, tolerances, limits, timings: dict) -> Part:
+    """``plan()``'s part: a Part as it is; a path read; a trimesh.Trimesh, an OCP
+    TopoDS_Shape or an object with a ``.wrapped`` one converted
+    (:func:`gripselect.readers.part_from_object`).  Sets timings read and faces."""
+    if isinstance(part, Part):
+        timings["read"] = timings["faces"] = 0.0
+        return part
+    t0 = time.perf_counter()
+    if isinstance(part, (str, Path)) or hasattr(part, "__fspath__"):
+        from .readers import read_part
+
+        part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
+    else:
+        from .readers import part_from_object
+
+        part = part_from_object(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
+    total = time.perf_counter() - t0
+    inner = dict(part.meta.get("timings", {}))
+    timings["read"] = inner.get("read", total - inner.get("faces", 0.0))
+    timings["faces"] = inner.get("faces", 0.0)
+    return part
+
+
 def plan(
-    part: Part | str | Path,
+    part,
     *,
     gripper: Gripper | str | None = None,
     vise: Vise | str | None = None,
@@ -172,10 +365,17 @@ def plan(
     density: float | None = None,
     limits=None,
     posing: str = "auto",
+    handover: str | None = None,
+    handover_clearance: float | None = None,
+    min_contact_width: float | None = None,
+    suggest: bool = True,
+    progress=None,
 ) -> Plan:
     """Plan the grip and the clamp for a part.
 
-    part : a :class:`Part` or a path to any supported file.
+    part : a :class:`Part`, a path to any supported file, a ``trimesh.Trimesh``, an OCP
+        ``TopoDS_Shape`` or an object with a ``.wrapped`` one (build123d, CadQuery);
+        in-memory models are in mm unless ``units`` says otherwise.
     gripper, vise : device objects, built-in names or device-file paths; either may be
         None (then only the other is planned).  A ``setup`` (object or setup-file path)
         supplies devices, pose and exposed entities; explicit arguments override it.
@@ -199,18 +399,65 @@ def plan(
         first and stops once no unposed candidate could beat the selection (the same
         selection, far fewer poses on big parts); ``auto`` (default) is ``all`` up to
         AUTO_POSE_ALL evaluations, else ``best``.
+    handover : ``geometry`` (the default; ``faces`` with ``scoring="seed"``): a grip and
+        a clamp conflict when their contact patches come within ``handover_clearance``
+        (mm, default 5, or the setup's) on the part, or the gripper's bodies hit the vise
+        when it closes, at release or along the retreat; grasps are re-posed against the
+        jaw tops where needed.  ``faces``: the thesis' shared-face rule plus the bodies at
+        the grasp.  See :mod:`gripselect.handover`.
+    min_contact_width : overrides the gripper's ``pad.min_contact_width`` (mm).
+    suggest : with status ``no_handover``, try the other built-in vises and say which
+        would work (one plan each).
+    progress : a callable ``progress(stage, detail)`` told of each stage as it starts
+        (``"read"``, ``"stable poses"``, ``"extract"``, ``"filter"``, ``"pose"``,
+        ``"hand-over"``, ``"suggest"``) with a short text such as ``"posing grip #12
+        (9 of 47 posed)"``; the CLI shows it as a status line on a terminal.
+
+    Returns a :class:`Plan`: every candidate's evaluation per device, the scores, and
+    the selection (``plan.selected_grip`` / ``plan.selected_clamp``).
+
+    Raises UsageError for arguments that do not fit together (no device, an unknown
+    scoring, posing or material, a part object of another type); ReadError for a part
+    that cannot be read; DeviceError for a bad device; SetupError for a rest pose or
+    exposed entity the part does not have; LimitError past the reading limits.
     """
     from .devices import load_setup
 
+    from .arguments import check_plan_arguments, number, one_or_many
+
+    check_plan_arguments(gripper=gripper, vise=vise, setup=setup, rest_on=rest_on, scoring=scoring, units=units,
+                         solid=solid, tolerances=tolerances, geometry=geometry, grasp_options=grasp_options,
+                         material=material, posing=posing, suggest=suggest)
+    expose = one_or_many("expose", expose)
+    density = number("density", density, low=0.0, high=30000.0, unit="kg/m³", low_open=True)
+    if progress is not None and not callable(progress):
+        raise UsageError(f"progress must be a callable progress(stage, detail), found {type(progress).__name__}")
+    say = progress if progress is not None else (lambda stage, detail: None)
     timings: dict[str, float] = {}
     notes: list[str] = []
     if scoring not in SCORERS:
         raise UsageError(f"unknown scoring {scoring!r}; choose one of {', '.join(SCORERS)}")
+    from .handover import HANDOVER_CLEARANCE, HANDOVER_MODES
+
+    if handover is None:
+        handover = "faces" if scoring == "seed" else "geometry"
+    if handover not in HANDOVER_MODES:
+        raise UsageError(f"unknown handover {handover!r}; choose one of {', '.join(HANDOVER_MODES)}")
+    for name, value in (("handover_clearance", handover_clearance), ("min_contact_width", min_contact_width)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or not math.isfinite(value) or value < 0):
+            raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
     if isinstance(setup, (str, Path)):
         setup = load_setup(setup)
     base = setup or Setup(gripper=None, vise=None)
     g = _device(gripper, load_gripper) if gripper is not None else base.gripper
     v = _device(vise, load_vise) if vise is not None else base.vise
+    if min_contact_width is not None and g is not None:
+        import dataclasses
+
+        g = dataclasses.replace(g, min_contact_width=float(min_contact_width))
+    if handover_clearance is None:
+        handover_clearance = base.handover_clearance if base.handover_clearance is not None else HANDOVER_CLEARANCE
     if g is None and v is None:
         raise UsageError("give a gripper, a vise or both (or a setup that names them)")
     rest = rest_on if rest_on is not None else base.rest_on
@@ -226,31 +473,34 @@ def plan(
         mat, dens = "custom", float(density)
     setup = Setup(gripper=g, vise=v, rest_on=rest, expose=exposed, yaw_deg=base.yaw_deg,
                   position_mm=base.position_mm, material=mat, density=dens,
-                  acceleration=base.acceleration, path=base.path)
+                  acceleration=base.acceleration, path=base.path, handover_clearance=handover_clearance)
 
     if not isinstance(part, Part):
-        from .readers import read_part
-
-        t0 = time.perf_counter()
-        part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
-        total = time.perf_counter() - t0
-        inner = dict(part.meta.get("timings", {}))
-        timings["read"] = inner.get("read", total - inner.get("faces", 0.0))
-        timings["faces"] = inner.get("faces", 0.0)
-    else:
-        timings["read"] = timings["faces"] = 0.0
+        say("read", f"reading {Path(part).name if isinstance(part, (str, Path)) else type(part).__name__}")
+    part = _as_part(part, units, solid, tolerances, limits, timings)
 
     placement = None
+    stable_list: tuple = () if stable is None else (stable,)
     if rest is None:
         notes.append("no --rest-on given: the part's pose on the table is unknown, so the orientation filter did not run")
     elif rest in ("auto", "all"):
         from .world import stable_poses
 
         if stable is None:
-            poses = stable_poses(part, tolerances)
-            stable = poses[0]
-            notes.append(f"--rest-on {rest}: resting on {stable.label}, the most probable of {len(poses)} stable poses "
-                         f"(probability {stable.probability:.3f})")
+            from .world import REST_PREFERENCE_FACTOR, preferred_pose
+
+            say("stable poses", f"stable poses of {part.name} ({len(part.faces)} faces)")
+            poses = _memo(part, ("stable", tolerances), lambda: stable_poses(part, tolerances))
+            stable_list = tuple(poses)
+            stable = preferred_pose(poses)
+            if stable is poses[0]:
+                notes.append(f"--rest-on {rest}: resting on {stable.label}, the most probable of {len(poses)} stable poses "
+                             f"(probability {stable.probability:.3f}, margin {stable.margin:.3f})")
+            else:
+                notes.append(f"--rest-on {rest}: resting flat on {stable.label} (probability {stable.probability:.3f}, "
+                             f"margin {stable.margin:.3f}) rather than on {poses[0].label} (probability "
+                             f"{poses[0].probability:.3f}, margin {poses[0].margin:.3f}): within a factor of "
+                             f"{REST_PREFERENCE_FACTOR:g} as probable and more stable")
         else:
             notes.append(f"--rest-on {rest}: resting on {stable.label} (probability {stable.probability:.3f})")
         placement = place(part, np.asarray(stable.down), yaw_deg=setup.yaw_deg, position_mm=setup.position_mm,
@@ -265,7 +515,9 @@ def plan(
     if len(part.planar_faces) > LARGE_PART_FACES:
         max_width = max(d.max_opening for d in (g, v) if d is not None)
     stats: dict = {}
-    candidates = tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width))
+    say("extract", f"pairing {len(part.faces)} faces")
+    candidates, stats = _memo(part, ("candidates", tolerances, max_width), lambda: (
+        tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width)), stats))
     if stats.get("too_wide"):
         notes.append(f"{len(part.planar_faces)} planar faces: the {stats['too_wide']} pairs wider than the devices open "
                      f"(over {max_width:g} mm) were left out of the candidates")
@@ -277,10 +529,11 @@ def plan(
         from .collision import Scene
         from .raycast import ray_caster
 
-        scene, ray = Scene(part), ray_caster(part)
+        scene, ray = _memo(part, ("scene",), lambda: Scene(part)), ray_caster(part)
     if geometry and placement is None and g is not None:
         notes.append("no --rest-on given: grasp poses are not checked against the table")
     by_id = {c.id: c for c in candidates}
+    say("filter", f"filtering {len(candidates)} candidates")
     load = Load(part_mass(part, setup.density), setup.acceleration, None if placement is None else placement.up)
     coarse_g = coarse_grips(part, candidates, g, placement, tolerances, density=setup.density, geometry=geometry) if g is not None else None
     coarse_c = coarse_clamps(part, candidates, v, exposed, tolerances, geometry=geometry) if v is not None else None
@@ -292,16 +545,32 @@ def plan(
         notes.append(f"{pending} candidate evaluations passed the coarse filters: posed best first, stopping once "
                      "nothing unposed could beat the selection (--posing all poses every one)")
     posing_time = [0.0]
+    posed = [0]
+    # a grip's poses do not depend on the vise: plans of this Part with the same gripper,
+    # pose on the table and options (the no_handover suggestions' other vises) share them
+    grip_key = ("grips", id(g), None if placement is None else np.asarray(placement.part2world).tobytes(), tolerances,
+                grasp_options, setup.density, setup.acceleration, geometry)
+    held, posed_grips = _memo(part, grip_key, lambda: (g, {}))
+    if held is not g:
+        posed_grips = {}
 
     def complete_grip(ev):
+        hit = posed_grips.get(ev.candidate)
+        if hit is not None:
+            return hit
         t = time.perf_counter()
+        posed[0] += 1
+        say("pose", f"posing grip #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_grip(part, by_id[ev.candidate], ev, g, placement, tolerances, load=load, options=grasp_options,
                         scene=scene, ray=ray)
         posing_time[0] += time.perf_counter() - t
+        posed_grips[ev.candidate] = out
         return out
 
     def complete_clamp(ev):
         t = time.perf_counter()
+        posed[0] += 1
+        say("pose", f"posing clamp #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_clamp(part, by_id[ev.candidate], ev, v, exposed, tolerances, scene=scene)
         posing_time[0] += time.perf_counter() - t
         return out
@@ -320,10 +589,43 @@ def plan(
     t0 = time.perf_counter()
     posing_time[0] = 0.0
 
-    def interferes(grip: Evaluation, clamp: Evaluation):
-        return _interference(by_id[grip.candidate], grip, by_id[clamp.candidate], clamp, g, v)
+    ho = None
+    if handover == "faces":
+        def interferes(grip: Evaluation, clamp: Evaluation):
+            return _faces_interference(by_id[grip.candidate], grip, by_id[clamp.candidate], clamp, g, v)
+    else:
+        from .poses import Floor, grasp_poses
+
+        tops: dict[int, float] = {}
+
+        def repose(cand, cpose):
+            opts = grasp_options or GraspOptions()
+            # the fingertips clear the jaw tops by the table clearance, and the pads' lower
+            # edge (tip_margin above the tips) the jaws' patches by the hand-over clearance
+            lift = max(opts.table_clearance, handover_clearance - g.tip_margin)
+            height = v.grip_band + lift
+            # every gripper point stays above that height, so a part whose top in this clamp
+            # pose is not above it cannot be touched there: no search
+            if id(cpose) not in tops:
+                from .geometry import transform_points
+
+                tops[id(cpose)] = float(transform_points(np.asarray(cpose.part2vise), part.vertices)[:, 2].max())
+            if tops[id(cpose)] <= height + tolerances.linear_mm:
+                return []
+            t = time.perf_counter()
+            say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
+            c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
+            floor = Floor("vise jaws", c2v, height, g.retreat)
+            found, _ = grasp_poses(part, cand, g, placement, scene, ray, opts, tolerances, load, floors=(floor,))
+            posing_time[0] += time.perf_counter() - t
+            return found
+
+        ho = _Handover(by_id, g, v, handover_clearance, repose if geometry else None)
+        interferes = ho
 
     selection = select(rank_g, rank_c, None, None, interferes)
+    if ho is not None and ho.extra and rank_g is not None:
+        rank_g.extend_poses(ho.extra)
     grips = tuple(rank_g.evaluations()) if rank_g is not None else None
     clamps = tuple(rank_c.evaluations()) if rank_c is not None else None
     grip_scores = _all_scores(grips, rank_g, grip_score, scoring)
@@ -332,10 +634,23 @@ def plan(
         # the wrench-space metric, for comparison with the literature: for the chosen grasp
         from .mechanics import ferrari_canny
 
+        import dataclasses
+
         cand = by_id[selection.grip]
-        pose = grips[selection.grip - 1].poses[selection.grip_pose]
-        grips[selection.grip - 1].details["ferrari_canny_epsilon"] = ferrari_canny(
-            pose.patches, cand.contact2part, cand.width, part.centroid, g.friction, part.radius)
+        ev = grips[selection.grip - 1]
+        pose = ev.poses[selection.grip_pose]
+        eps = ferrari_canny(pose.patches, cand.contact2part, cand.width, part.centroid, g.friction, part.radius)
+        # a copy: the evaluation itself may be shared with another plan of this Part
+        grips = grips[:selection.grip - 1] + (dataclasses.replace(ev, details={**ev.details, "ferrari_canny_epsilon": eps}),) \
+            + grips[selection.grip:]
+    if selection.status == "no_handover":
+        if suggest:
+            say("suggest", "no hand-over: trying the other built-in vises")
+        selection = _explain_handover(selection, part, by_id, grips, clamps, ho, g, v, handover_clearance,
+                                      dict(setup=setup, rest_on=rest, stable=stable, expose=exposed, scoring=scoring,
+                                           tolerances=tolerances, grasp_options=grasp_options, posing=posing,
+                                           handover=handover, handover_clearance=handover_clearance,
+                                           min_contact_width=min_contact_width) if suggest else None)
     lazy = posing_time[0]
     timings["select"] = time.perf_counter() - t0 - lazy
     timings["filter"] += lazy  # best-first posing is filtering, done on demand
@@ -353,19 +668,16 @@ def plan(
         selection=selection,
         timings=timings,
         notes=tuple(notes) + tuple(part.warnings),
+        stable_poses=stable_list,
     )
 
 
 def plan_all(part: Part | str | Path, **kwargs) -> list[Plan]:
     """One plan per stable resting pose of the part (``--rest-on all``), most probable first."""
-    from .readers import read_part
     from .world import stable_poses
 
     kwargs.pop("rest_on", None)
     tolerances = kwargs.get("tolerances", DEFAULT_TOLERANCES)
-    if not isinstance(part, Part):
-        part = read_part(part, units=kwargs.pop("units", None), solid=kwargs.pop("solid", None), tolerances=tolerances,
-                         limits=kwargs.pop("limits", None))
-    else:
-        kwargs.pop("units", None), kwargs.pop("solid", None), kwargs.pop("limits", None)
-    return [plan(part, rest_on="all", stable=sp, **kwargs) for sp in stable_poses(part, tolerances)]
+    part = _as_part(part, kwargs.pop("units", None), kwargs.pop("solid", None), tolerances, kwargs.pop("limits", None), {})
+    poses = _memo(part, ("stable", tolerances), lambda: stable_poses(part, tolerances))
+    return [plan(part, rest_on="all", stable=sp, **kwargs) for sp in poses]

@@ -56,16 +56,22 @@ Regions are named ``r1…rn`` by their lowest triangle index, so names are
 deterministic for a given file.
 
 The mesh must be closed to have a volume.  Cleaning and repair, each with a warning:
-exactly coincident vertices are merged (silently); triangles with a repeated vertex,
-zero-area triangles (height below ``DEGENERATE_HEIGHT_FRACTION × linear_mm``) and
-duplicate triangles are removed — except zero-area "slivers" that close T-junctions,
-which are kept (and folded into a neighbouring region) because removing them would open
-the surface; vertices closer than ``linear_mm`` are merged when the surface is open;
-flat holes are closed by a constrained Delaunay triangulation (a bent four-edge hole by
-two triangles across its shorter diagonal); inconsistent winding is
-re-oriented; an inside-out mesh is flipped.  What cannot be repaired (a non-flat hole,
-non-manifold edges, no volume) is a :class:`ReadError` that says how many open and
-non-manifold edges there are and where.  NaN or infinite coordinates are an error.
+coincident vertices are merged (silently, trimesh's ``merge_vertices``); triangles with a
+repeated vertex, zero-area triangles (trimesh's ``nondegenerate_faces`` at a height of
+``DEGENERATE_HEIGHT_FRACTION × linear_mm``) and duplicate triangles (``unique_faces``) are
+removed — except zero-area "slivers" that close T-junctions, which are kept (and folded
+into a neighbouring region) because removing them would open the surface; vertices
+closer than ``linear_mm`` are merged when the surface is open; flat holes are closed by a
+constrained Delaunay triangulation (a bent four-edge hole by two triangles across its
+shorter diagonal); inconsistent winding is re-oriented (``repair.fix_winding``); an
+inside-out mesh is flipped.  What cannot be repaired (a non-flat hole, non-manifold
+edges, no volume) is a :class:`ReadError` that says how many open and non-manifold edges
+there are and where.  NaN or infinite coordinates are an error.
+
+Watertightness, winding, volumes, areas, normals and the edge tables are trimesh's.  The
+routines written here (crack closing, hole filling, components, boundary chaining,
+segmentation) each name in their docstring the test where trimesh's own routine fails
+(docs/readers.md has the list).
 
 A file with several disconnected bodies is refused with a list of the bodies (file
 order, volume, size) unless ``solid=N`` picks one; small open pieces (under
@@ -241,13 +247,9 @@ def read_mesh(
         chosen = bodies[solid - 1]
     read_seconds = time.perf_counter() - t0
     # the body's triangles are clean already: only drop the other bodies' vertices
-    F = faces[chosen.faces]
-    used = np.unique(F)
-    remap = np.full(len(vertices), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
+    body = _unreferenced_removed(vertices, faces[chosen.faces])
     part = _part_from_clean_mesh(
-        vertices[used],
-        remap[F],
+        *body,
         name=p.stem,
         source=source,
         format=fmt,
@@ -492,9 +494,16 @@ def _check_range(V: np.ndarray, source: str) -> None:
 # -- edge table -----------------------------------------------------------------------------
 
 
+def _trimesh(V: np.ndarray, F: np.ndarray):
+    """A trimesh.Trimesh of exactly these vertices and triangles (no processing)."""
+    import trimesh
+
+    return trimesh.Trimesh(vertices=V, faces=F, process=False, validate=False)
+
+
 @dataclass
 class _Edges:
-    """Undirected edges of a triangle list.
+    """Undirected edges of a triangle list, from trimesh's edge tables.
 
     directed : (3m, 2) the directed edge of slot k of face f at row 3f+k: (F[f,k], F[f,k+1]).
     eid : (3m,) undirected edge id of each directed edge.  counts : (E,) uses per edge.
@@ -511,81 +520,25 @@ class _Edges:
     def bad(self) -> int:
         return int(np.count_nonzero(self.counts != 2))
 
-    @property
-    def watertight(self) -> bool:
-        return bool(np.all(self.counts == 2))
 
-    @property
-    def consistent(self) -> bool:
-        """Every manifold edge is used once in each direction."""
-        return bool(np.all(self.directed[self.pa, 0] == self.directed[self.pb, 1]))
+def _edges(V: np.ndarray, F: np.ndarray) -> _Edges:
+    from trimesh.grouping import group_rows
 
-
-def _edges(F: np.ndarray, nv: int) -> _Edges:
-    directed = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    lo = np.minimum(directed[:, 0], directed[:, 1])
-    hi = np.maximum(directed[:, 0], directed[:, 1])
-    key = lo * np.int64(max(nv, 1)) + hi
-    _, eid, counts = np.unique(key, return_inverse=True, return_counts=True)
-    eid = eid.reshape(-1)
-    order = np.argsort(eid, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    two = np.flatnonzero(counts == 2)
-    pa = order[starts[two]]
-    pb = order[starts[two] + 1]
-    return _Edges(directed, eid, counts, pa, pb)
+    mesh = _trimesh(V, F)
+    eid = np.asarray(mesh.edges_unique_inverse, dtype=np.int64)
+    pairs = group_rows(mesh.edges_sorted, require_count=2).reshape(-1, 2)
+    return _Edges(np.asarray(mesh.edges), eid, np.bincount(eid, minlength=len(mesh.edges_unique)), pairs[:, 0], pairs[:, 1])
 
 
-def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exactly equal rows of a (n, k) array: (index of each group's first row, in order of
-    first occurrence; (n,) group of every row).  A lexicographic sort, much faster than
-    ``np.unique(axis=0)`` on large arrays."""
-    n = len(a)
-    if n == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    order = np.lexsort(a.T[::-1])
-    s = a[order]
-    new = np.ones(n, dtype=bool)
-    new[1:] = np.any(s[1:] != s[:-1], axis=1)
-    group_sorted = np.cumsum(new) - 1
-    # the first occurrence of each group (lexsort is stable, so the first in sorted order)
-    first = order[new]
-    inverse = np.empty(n, dtype=np.int64)
-    inverse[order] = group_sorted
-    # renumber groups by first occurrence
-    rank = np.empty(len(first), dtype=np.int64)
-    by_first = np.argsort(first, kind="stable")
-    rank[by_first] = np.arange(len(first))
-    return first[by_first], rank[inverse]
+def _zero_area(mesh, tol: Tolerances) -> np.ndarray:
+    """(m,) bool: triangles of zero area, trimesh's ``nondegenerate_faces`` negated at a
+    height of ``DEGENERATE_HEIGHT_FRACTION × linear_mm``."""
+    return ~mesh.nondegenerate_faces(height=tol.linear_mm * DEGENERATE_HEIGHT_FRACTION)
 
 
 def _unique_pairs(p: np.ndarray) -> np.ndarray:
     """The distinct rows of an (n, 2) int array, sorted."""
-    if len(p) == 0:
-        return p.reshape(0, 2)
-    lo = p[:, 0].astype(np.int64)
-    hi = p[:, 1].astype(np.int64)
-    base = int(max(lo.max(), hi.max())) + 1
-    key = np.unique(lo * base + hi)
-    return np.column_stack([key // base, key % base])
-
-
-def _signed_volume(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m,) signed volume of the tetrahedron (origin, triangle): sums to the enclosed volume."""
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-
-
-def _triangle_geometry(V: np.ndarray, F: np.ndarray):
-    """(2·area (m,), unit normals (m, 3) (zero where degenerate), heights (m,), longest edge (m,))."""
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    cr = np.cross(b - a, c - a)
-    dbl = np.linalg.norm(cr, axis=1)
-    lmax = np.max(np.stack([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1), np.linalg.norm(a - c, axis=1)]), axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        normals = np.where(dbl[:, None] > 0, cr / np.where(dbl > 0, dbl, 1.0)[:, None], 0.0)
-        height = np.where(lmax > 0, dbl / np.where(lmax > 0, lmax, 1.0), 0.0)
-    return dbl, normals, height, lmax
+    return np.unique(np.asarray(p, dtype=np.int64).reshape(-1, 2), axis=0)
 
 
 # -- cleaning -------------------------------------------------------------------------------
@@ -597,17 +550,20 @@ def _clean(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
     Returns (V, F, orig): orig[i] is the index in the input of the i-th kept triangle.
     """
     orig = np.arange(len(F))
-    V = V + 0.0  # -0.0 → 0.0, so that equal points compare equal
-    # exactly coincident vertices (STL stores every triangle's corners separately)
-    first, inverse = _unique_rows(V)  # numbered by first occurrence: vertex order is kept
-    V = V[first]
-    F = inverse[F]
+    # coincident vertices (STL stores every triangle's corners separately): trimesh's
+    # merge_vertices (equal to 1e-8 mm, numbered by first occurrence, unused ones dropped)
+    mesh = _trimesh(V + 0.0, F)  # -0.0 → 0.0
+    mesh.merge_vertices()
+    V, F = np.array(mesh.vertices, dtype=float), np.array(mesh.faces, dtype=np.int64)
 
     F, orig = _drop_bad_triangles(V, F, orig, tol, source, warns)
 
-    e = _edges(F, len(V))
-    if not e.watertight:
-        # vertices closer than linear_mm are the same point: close cracks
+    if not _trimesh(V, F).is_watertight:
+        # vertices closer than linear_mm are the same point: close cracks.  Not trimesh's
+        # merge_vertices(digits_vertex=…): it rounds to a grid, and two points 0.004 mm
+        # apart on either side of a grid line stay apart
+        # (test_mesh_reader.py::test_trimesh_rounding_merge_leaves_a_crack_open)
+        e = _edges(V, F)
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import cKDTree
@@ -620,18 +576,21 @@ def _clean(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: li
             np.minimum.at(rep, lab, np.arange(len(V)))
             F2 = rep[lab][F]
             F2, orig2 = _drop_bad_triangles(V, F2, orig, tol, source, [], quiet=True)
-            if len(F2) and _edges(F2, len(V)).bad < e.bad:
+            if len(F2) and _edges(V, F2).bad < e.bad:
                 merged = len(V) - len(np.unique(rep[lab]))
                 warns.append(
                     f"{source}: merged {merged} vertices lying within {tol.linear_mm:g} mm of another "
                     f"to close cracks ({len(F) - len(F2)} triangles collapsed)"
                 )
                 F, orig = F2, orig2
-    # unreferenced vertices
-    used = np.unique(F)
-    remap = np.full(len(V), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return V[used], remap[F], orig
+    return (*_unreferenced_removed(V, F), orig)
+
+
+def _unreferenced_removed(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(V, F) without the vertices no triangle uses (trimesh's, vertex order kept)."""
+    mesh = _trimesh(V, F)
+    mesh.remove_unreferenced_vertices()
+    return np.array(mesh.vertices, dtype=float), np.array(mesh.faces, dtype=np.int64)
 
 
 def _drop_bad_triangles(V, F, orig, tol: Tolerances, source: str, warns: list[str], quiet: bool = False):
@@ -644,19 +603,15 @@ def _drop_bad_triangles(V, F, orig, tol: Tolerances, source: str, warns: list[st
         F, orig = F[~repeated], orig[~repeated]
     if len(F) == 0:
         return F, orig
-    key = np.sort(F, axis=1)
-    first, _ = _unique_rows(key)
-    if len(first) < len(F):
-        keep = np.zeros(len(F), dtype=bool)
-        keep[first] = True
+    keep = _trimesh(V, F).unique_faces()  # the first of each set of duplicates
+    if not keep.all():
         if not quiet:
-            warns.append(f"{source}: removed {int(len(F) - len(first))} duplicate triangles")
+            warns.append(f"{source}: removed {int(len(F) - keep.sum())} duplicate triangles")
         F, orig = F[keep], orig[keep]
-    _, _, height, _ = _triangle_geometry(V, F)
-    zero = height <= tol.linear_mm * DEGENERATE_HEIGHT_FRACTION
+    zero = _zero_area(_trimesh(V, F), tol)
     if zero.any() and not zero.all():
-        before = _edges(F, len(V)).bad
-        after = _edges(F[~zero], len(V)).bad
+        before = _edges(V, F).bad
+        after = _edges(V, F[~zero]).bad
         if after <= before:
             if not quiet:
                 warns.append(f"{source}: removed {int(zero.sum())} zero-area triangles")
@@ -679,36 +634,38 @@ class _Piece:
     cavities: list = None  # type: ignore[assignment]
 
 
-def _components(F: np.ndarray, nv: int, e: _Edges | None = None) -> np.ndarray:
-    """(m,) label of each triangle's edge-connected component (non-manifold edges connect too)."""
+def _components(V: np.ndarray, F: np.ndarray, e: _Edges | None = None) -> np.ndarray:
+    """(m,) label of each triangle's edge-connected component (non-manifold edges connect too).
+
+    Hand-written: trimesh's components (``graph.connected_component_labels`` of
+    ``face_adjacency``, ``split``) join triangles only across edges shared by exactly
+    two, so two boxes sharing an edge would be two bodies rather than one non-manifold
+    surface (test_mesh_reader.py::test_trimesh_components_split_at_a_non_manifold_edge).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     m = len(F)
-    e = e or _edges(F, nv)
+    e = e or _edges(V, F)
     ne = len(e.counts)
     rows = np.repeat(np.arange(m), 3)
     cols = m + e.eid
     g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(m + ne, m + ne))
     _, lab = connected_components(g, directed=False)
-    lab = lab[:m]
-    # renumber by first triangle
-    _, first, inv = np.unique(lab, return_index=True, return_inverse=True)
-    rank = np.empty(len(first), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    return rank[inv.reshape(-1)]
+    return _relabel(lab[:m])  # numbered by first triangle
 
 
 def _pieces(V: np.ndarray, F: np.ndarray, orig: np.ndarray) -> list[_Piece]:
-    e = _edges(F, len(V))
-    lab = _components(F, len(V), e)
+    e = _edges(V, F)
+    lab = _components(V, F, e)
     n = int(lab.max()) + 1
     badedge = e.counts[e.eid] != 2  # per directed edge
     open_ = np.zeros(n, dtype=bool)
     np.logical_or.at(open_, np.repeat(lab, 3), badedge)
-    vol = np.bincount(lab, _signed_volume(V, F), minlength=n)
-    dbl, _, _, _ = _triangle_geometry(V, F)
-    area = np.bincount(lab, dbl / 2, minlength=n)
+    mesh = _trimesh(V, F)
+    # signed volume per piece: trimesh's per-triangle volume integrand (its mass_properties)
+    vol = np.bincount(lab, np.einsum("ij,ij->i", mesh.triangles[:, 0], mesh.triangles_cross) / 6.0, minlength=n)
+    area = np.bincount(lab, mesh.area_faces, minlength=n)
     order = np.argsort(lab, kind="stable")
     splits = np.searchsorted(lab[order], np.arange(n + 1))
     out = []
@@ -770,34 +727,40 @@ def _body_list(bodies: list[_Piece], limit: int = 10) -> str:
 
 
 def _close(V: np.ndarray, F: np.ndarray, tol: Tolerances, source: str, warns: list[str]):
-    """Make the mesh closed, consistently wound and outward; ReadError when impossible."""
-    e = _edges(F, len(V))
-    if not e.watertight:
+    """Make the mesh closed, consistently wound and outward; ReadError when impossible.
+
+    trimesh checks it (``is_watertight``, ``is_winding_consistent``), re-orients it
+    (``repair.fix_winding``) and gives its volume; the holes are filled by
+    :func:`_fill_holes`.
+    """
+    import trimesh
+
+    mesh = _trimesh(V, F)
+    if not mesh.is_watertight:
+        e = _edges(V, F)
         if np.any(e.counts > 2):
             raise ReadError(_not_closed_message(V, e, "it has non-manifold edges, which cannot be repaired"), path=source)
         V, F, holes, added = _fill_holes(V, F, e, tol, source)
-        e = _edges(F, len(V))
-        if not e.watertight:
-            raise ReadError(_not_closed_message(V, e, "filling its holes did not close it"), path=source)
+        mesh = _trimesh(V, F)
+        if not mesh.is_watertight:
+            raise ReadError(_not_closed_message(V, _edges(V, F), "filling its holes did not close it"), path=source)
         warns.append(f"{source}: the surface was open; filled {holes} hole(s) with {added} triangles")
-    if not e.consistent:
-        import trimesh
-
-        mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
+    if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
-        F2 = np.asarray(mesh.faces, dtype=np.int64)
+        F2 = np.array(mesh.faces, dtype=np.int64)
         flipped = int(np.count_nonzero(np.any(F2 != F, axis=1)))
         F = F2
-        e = _edges(F, len(V))
-        if not e.consistent:
+        mesh = _trimesh(V, F)
+        if not mesh.is_winding_consistent:
             raise ReadError(
                 "expected an orientable closed surface, found triangles whose winding cannot be made "
                 "consistent (a one-sided or self-overlapping surface)",
                 path=source,
             )
         warns.append(f"{source}: re-oriented {flipped} triangles whose winding disagreed with their neighbours")
-    lab = _components(F, len(V), e)
-    vol = float(_signed_volume(V, F).sum())
+    lab = _components(V, F)
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by a zero volume for the centre
+        vol = float(mesh.volume)
     size = float(np.max(V.max(axis=0) - V.min(axis=0))) if len(V) else 0.0
     tiny = tol.linear_mm * max(size, tol.linear_mm) ** 2 * 1e-6
     if not math.isfinite(vol) or abs(vol) <= tiny:
@@ -829,7 +792,12 @@ def _not_closed_message(V: np.ndarray, e: _Edges, why: str) -> str:
 
 
 def _fill_holes(V: np.ndarray, F: np.ndarray, e: _Edges, tol: Tolerances, source: str):
-    """Close flat holes with a constrained Delaunay triangulation of each boundary loop."""
+    """Close flat holes with a constrained Delaunay triangulation of each boundary loop.
+
+    Hand-written: ``trimesh.repair.fill_holes`` fills only holes of three or four edges,
+    and leaves a flat pentagonal hole open
+    (test_mesh_reader.py::test_trimesh_fill_holes_leaves_a_pentagon_hole_open).
+    """
     import shapely
     from shapely.geometry import Polygon
 
@@ -885,6 +853,10 @@ def _fill_holes(V: np.ndarray, F: np.ndarray, e: _Edges, tol: Tolerances, source
 
 def _chain_loops(starts: np.ndarray, ends: np.ndarray, V: np.ndarray, basis):
     """Chain directed edges (start → end) into loops of vertex indices.
+
+    Hand-written: ``trimesh.Trimesh.outline`` breaks a region's boundary pinched at a
+    vertex into open pieces
+    (test_mesh_reader.py::test_trimesh_outline_breaks_a_loop_pinched_at_a_vertex).
 
     At a vertex with several unused outgoing edges, when ``basis`` (u, v) of a plane is
     given, take the one that turns most to the left (the smallest clockwise angle from
@@ -949,16 +921,25 @@ class _Segmentation:
 
 
 def _segment(V: np.ndarray, F: np.ndarray, tol: Tolerances) -> _Segmentation:
+    """The regions (see the module's docstring).
+
+    Hand-written: ``trimesh.Trimesh.facets`` groups coplanar neighbours by the angle
+    between each pair only, so on a finely tessellated cylinder (2000 sections) it makes
+    the whole side one "planar" facet; here a triangle must also lie within the
+    tolerances of its region's plane
+    (test_mesh_reader.py::test_trimesh_facets_drift_on_a_fine_cylinder).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     m = len(F)
-    e = _edges(F, len(V))
+    e = _edges(V, F)
     fa, fb = e.pa // 3, e.pb // 3
     sa, sb = e.pa % 3, e.pb % 3
-    dbl, N, height, _ = _triangle_geometry(V, F)
-    A = dbl / 2
-    degen = height <= tol.linear_mm * DEGENERATE_HEIGHT_FRACTION
+    mesh = _trimesh(V, F)
+    A = np.array(mesh.area_faces)
+    N = np.array(mesh.face_normals)  # zero where degenerate
+    degen = _zero_area(mesh, tol)
     cos_ang = math.cos(math.radians(tol.angular_deg))
     lin = tol.linear_mm
     tri = V[F]  # (m, 3, 3)
@@ -1161,7 +1142,7 @@ def _segment(V: np.ndarray, F: np.ndarray, tol: Tolerances) -> _Segmentation:
         kinds=kinds_f,
         cylinders=fits_f,
         normals=N,
-        dbl=dbl,
+        dbl=2 * A,
         degenerate=degen,
         adjacency=(fa, fb, sa, sb),
     )
@@ -1347,7 +1328,7 @@ class _CylContext:
         if np.max(np.abs(self.N[tg] @ axis)) > (self.sin_loose if loose else self.sin_ang):
             return None
         vid = np.unique(self.F[t].reshape(-1))
-        u, v = _basis(axis)
+        u, v = plane_basis(axis)
         P = self.V[vid]
         x, y = P @ u, P @ v
         M = np.column_stack([2 * x, 2 * y, np.ones(len(x))])
@@ -1476,16 +1457,6 @@ def _merge_cylinders(fits: dict, cyl_of_region: np.ndarray, rpairs: np.ndarray, 
         cyl_of_region[cyl_of_region == b] = a
         alias[b] = a
         del fits[b]
-
-
-def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A quick orthonormal basis (u, v) of the plane perpendicular to a unit axis."""
-    seed = np.zeros(3)
-    seed[int(np.argmin(np.abs(axis)))] = 1.0
-    u = seed - axis * float(seed @ axis)
-    u /= math.sqrt(float(u @ u))
-    v = np.array([axis[1] * u[2] - axis[2] * u[1], axis[2] * u[0] - axis[0] * u[2], axis[0] * u[1] - axis[1] * u[0]])
-    return u, v
 
 
 def _canonical(axis: np.ndarray) -> np.ndarray:

@@ -2,20 +2,22 @@
 
 :func:`read_cad` turns the file into a :class:`~gripselect.part.Part` in millimetres:
 
-1. **Read and transfer** with ``STEPControl_Reader`` / ``IGESControl_Reader`` /
+1. **Read and transfer** with ``STEPCAFControl_Reader`` (XCAF: names and colours,
+   see :mod:`gripselect.readers.stepmeta`) / ``IGESControl_Reader`` /
    ``BRepTools.Read_s``.  OCCT crashes (SIGSEGV) or hangs on some bad files, so:
 
-   - the file is sniffed first (empty, binary, wrong header; IGES: every record's
-     section letter and the terminate record's counts; BREP: the TShapes count, the
-     root shape line and that every token is a number or a BREP keyword), which
-     catches truncated and garbled files before OCCT sees them;
+   - the file is sniffed first (:mod:`gripselect.readers.sniff`: empty, binary, wrong
+     header; IGES: every record's section letter and the terminate record's counts;
+     BREP: the TShapes count, the root shape line and that every token is a number or
+     a BREP keyword), which catches truncated and garbled files before OCCT sees them;
    - a STEP file whose ``ReadFile`` fails is never transferred (``TransferRoots`` after
      a failed ``ReadFile`` crashes the process);
    - a STEP (or IGES) file whose ``ReadFile`` succeeds but reports errors (syntax
      errors, unresolved references: a damaged file), or whose parsed model fails OCCT's
      check on a geometric or topological entity (a reference to an entity of the wrong
      type, which ``ReadFile`` does not report), is read entirely in a forked child
-     (where there is no fork: a fresh interpreter, ≈ 2 s more), because
+     (:mod:`gripselect.isolation`; where there is no fork: a fresh interpreter, ≈ 2 s
+     more), because
      ``TransferRoots`` can crash on it; a crash or a parser that never returns there is
      a ReadError here (damaged files only);
    - IGES and BREP files are read entirely in a forked child, whose Part comes back
@@ -38,7 +40,10 @@
    ``ShapeFix_Shape`` (warned).  A solid with free edges, or with no positive volume, is
    an error.  A negative volume (an inside-out solid) is reversed (warned).
 5. **Faces** ``f1…fn`` in the order of ``TopExp.MapShapes_s(solid, TopAbs_FACE)`` (a
-   deterministic topological exploration), each with its surface type
+   deterministic topological exploration; the shape XCAF transfers is the one
+   ``STEPControl_Reader`` makes, so the order is the same), each with the file's face
+   name and colour (``Face.cad_name``, ``Face.color``: its own colour, else its
+   solid's) and with its surface type
    (``BRepAdaptor_Surface.GetType()``: plane, cylinder, cone, sphere, torus, bspline,
    bezier, revolution, extrusion, offset, other) and loops (outer wire first, then the
    inner wires) as (k, 3) mm polylines.  Planes get their outward normal and offset,
@@ -81,12 +86,15 @@
 
 Entities: faces ``f1…`` (themselves), edges ``e1…`` (``MapShapes_s`` order over the
 solid; each maps to the faces it bounds), vertices ``v1…`` (the faces meeting there) and
-shells ``s1…`` (their faces).  Counts: solids (in the file), and the chosen solid's
-shells, faces, loops (wires), edges and vertices.  The part is named after the file
-(``bracket``; ``assembly#2`` for solid 2 of several).  ``meta``: ``timings`` (seconds
+shells ``s1…`` (their faces), and each face colour ``#rrggbb`` (the faces of that
+colour: ``--expose-color``).  Counts: solids (in the file), and the chosen solid's
+shells, faces, loops (wires), edges and vertices.  The part is named after its STEP
+product (the file's one product, or the product holding the chosen solid), else after
+the file (``bracket``; ``assembly#2`` for solid 2 of several).  ``meta``: ``timings`` (seconds
 for ``read`` — read, transfer, choose, check — and ``faces`` — face analysis and
 meshing), ``declared_units``, ``solid`` and ``solids``, ``deflection`` (``linear_mm``,
-``angular_rad``), ``triangles``, ``mesh_volume`` and ``watertight``.
+``angular_rad``), ``triangles``, ``mesh_volume``, ``watertight``, ``file_name`` (the
+file's stem) and ``color`` (the solid's colour, or None).
 """
 
 from __future__ import annotations
@@ -124,7 +132,6 @@ from OCP.IGESControl import IGESControl_Reader
 from OCP.Message import Message, Message_Gravity, Message_PrinterOStream
 from OCP.ShapeAnalysis import ShapeAnalysis_CanonicalRecognition
 from OCP.ShapeFix import ShapeFix_Shape, ShapeFix_Solid
-from OCP.STEPControl import STEPControl_Reader
 from OCP.TopAbs import (
     TopAbs_EDGE,
     TopAbs_FACE,
@@ -142,6 +149,7 @@ from ..errors import LimitError, ReadError
 from ..geometry import readonly, unit
 from ..part import Face, MassProperties, Part, make_part, plane_face
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
+from .sniff import FORMAT_LABEL as _FORMAT_LABEL, sniff_cad
 
 __all__ = [
     "read_cad",
@@ -216,19 +224,15 @@ SURFACE_TYPES = {
 #: surface types that may in fact be a plane or a cylinder
 _RECOGNISABLE = ("bspline", "bezier", "revolution", "extrusion", "offset")
 
-#: set in the child process that reads a suspect file in isolation (see _read_isolated)
+#: set in the child process that reads a file in isolation (see _in_child)
 _IN_CHILD = False
-#: set in the forked child that reads an IGES or BREP file (see _read_forked)
-_FORKED = False
-#: in the forked child: a pipe written to once OCCT's parser has returned (see _parsed)
-_PARSED_FD = -1
 #: seconds OCCT's IGES or BREP parser may take in the forked child, plus this many per MiB
 #: of file: it loops forever on some damaged files (a BREP vertex missing a line)
 PARSE_TIMEOUT_S = 10.0
 PARSE_TIMEOUT_S_PER_MB = 2.0
 #: seconds a child process may take to read a suspect file
 ISOLATED_TIMEOUT_S = 600.0
-#: seconds the forked read of an IGES or BREP file may take (see _read_forked)
+#: seconds the forked read of an IGES, BREP or suspect STEP file may take (see _in_child)
 FORKED_TIMEOUT_S = 600.0
 
 
@@ -240,13 +244,46 @@ class _NeedsIsolation(Exception):
         self.errors = errors
 
 
-_FORMAT_LABEL = {"step": "a STEP file (ISO-10303-21)", "iges": "an IGES file", "brep": "an OCCT BREP file"}
 _MESSAGE_LOCK = threading.RLock()
 #: at most this many solids are listed in the "which solid?" error
 _LIST_SOLIDS = 40
 
 
 # -- public entry ----------------------------------------------------------------------------------
+
+
+_FACE_ENTITIES = (b"ADVANCED_FACE(", b"FACE_SURFACE(")
+_SOLID_ENTITIES = (b"MANIFOLD_SOLID_BREP(", b"BREP_WITH_VOIDS(")
+
+
+def _early_face_count(p: Path, src: str, max_faces: int) -> None:
+    """--max-faces before OCCT's transfer, which alone can take minutes on a hostile file
+    (5,006 faces sharing one bound: over 200 s): the faces counted in the entity table.
+    Only for a file with at most one solid (with several, the chosen one may be under
+    the limit; those are counted after the transfer)."""
+    from ..limits import check_count
+
+    faces = solids = 0
+    tail = b""
+    try:
+        with p.open("rb") as fh:
+            while True:
+                chunk = fh.read(8 << 20)
+                if not chunk:
+                    break
+                block = (tail + chunk).upper().replace(b" ", b"")
+                faces += sum(block.count(k) for k in _FACE_ENTITIES)
+                solids += sum(block.count(k) for k in _SOLID_ENTITIES)
+                tail = chunk[-64:]
+                # an entity name cut at the chunk edge is counted in the next block; one whole
+                # in the tail is counted twice: subtract those
+                t = tail.upper().replace(b" ", b"")
+                faces -= sum(t.count(k) for k in _FACE_ENTITIES)
+                solids -= sum(t.count(k) for k in _SOLID_ENTITIES)
+    except OSError as exc:
+        raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=src) from None
+    if solids <= 1:
+        check_count(src, "max_faces", faces, max_faces, "counted in the file's entity table, before OCCT reads it")
 
 
 def read_cad(
@@ -281,17 +318,16 @@ def read_cad(
         if want_unit is None:
             raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_MM)}", path=src)
     if fmt in ("iges", "brep") and not _IN_CHILD and hasattr(os, "fork"):
-        _sniff(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
-        return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+        sniff_cad(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
+        return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+    if fmt == "step" and max_faces:
+        _early_face_count(p, src, max_faces)
     t0 = time.perf_counter()
     try:
-        shape, declared, warnings, occt = _load(p, fmt, src)
+        shape, declared, warnings, occt, labels = _load(p, fmt, src)
     except _NeedsIsolation as need:
-        if hasattr(os, "fork"):
-            return _read_forked(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
-                                suspect=need.errors)
-        return _read_isolated(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, errors=need.errors,
-                              max_faces=max_faces)
+        return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
+                         suspect=need.errors)
     except ReadError:
         raise
     except Exception as exc:
@@ -302,7 +338,7 @@ def read_cad(
         warnings.append(f"OCCT reported problems reading the file ({'; '.join(occt[:3])}); entities may be missing")
     try:
         return _build(shape, declared, warnings, occt, p=p, src=src, fmt=fmt, units=units, want_unit=want_unit,
-                      solid=solid, tolerances=tolerances, t0=t0, max_faces=max_faces)
+                      solid=solid, tolerances=tolerances, t0=t0, max_faces=max_faces, labels=labels)
     except ReadError as exc:
         if occt and "OCCT:" not in exc.reason:
             raise ReadError(exc.reason + _occt_reason(occt), path=src) from None
@@ -318,8 +354,12 @@ def read_cad(
         ) from None
 
 
-def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, solid, tolerances, t0, max_faces=None) -> Part:
-    """Everything after reading: units, the solid, checks, faces, mesh."""
+def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, solid, tolerances, t0, max_faces=None,
+           labels=None) -> Part:
+    """Everything after reading: units, the solid, checks, faces, mesh.
+
+    labels : the file's names and colours (STEP through XCAF), or None.
+    """
 
     # units: OCCT already converted the file to mm using its declared unit
     declared_short = _unit_name(declared) if declared else ("mm" if fmt == "brep" else None)
@@ -350,6 +390,18 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
         check_count(src, "max_faces", nfaces, max_faces, "faces of the solid, before meshing")
     stem = p.stem
     name = stem if nsolids <= 1 else f"{stem}#{index}"
+    solid_name = solid_color = None
+    face_labels: list[tuple[str | None, str | None]] = []
+    face_keys = None
+    if labels:
+        # the part's name: the file's one product, else the product holding this solid
+        solid_name, solid_color = labels.solid(chosen)
+        if nsolids == 1 and len(labels.products) == 1:
+            solid_name = labels.products[0]
+        face_labels = labels.faces(chosen)
+        face_keys = _map(chosen, TopAbs_FACE)
+        if solid_name:
+            name = solid_name
     if tessellated:
         if tessellated < nfaces:
             raise ReadError(
@@ -369,6 +421,10 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     t1 = time.perf_counter()
     data = _analyse(chosen, src, warnings, tolerances, mass=mass, invalid=invalid)
     t_faces = time.perf_counter() - t1
+    if face_labels:
+        data["faces"] = _labelled_faces(data["faces"], chosen, face_keys, face_labels, warnings)
+        for color in sorted({f.color for f in data["faces"] if f.color}):
+            data["entities"][color] = tuple(f.name for f in data["faces"] if f.color == color)
     tri = data["vertices"][data["triangles"]]
     mesh_volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
     if abs(mesh_volume - mass.volume) > MESH_VOLUME_ERROR_REL * mass.volume:
@@ -395,6 +451,8 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
         "triangles": int(len(data["triangles"])),
         "mesh_volume": mesh_volume,
         "watertight": data["watertight"],
+        "file_name": stem,
+        "color": solid_color,
     }
     return make_part(
         name=name,
@@ -414,105 +472,93 @@ def _build(shape, declared, warnings, occt, *, p, src, fmt, units, want_unit, so
     )
 
 
-# -- reading a suspect file in a child process --------------------------------------------------
+# -- reading in a child process (gripselect.isolation) -------------------------------------------
 
 
-def _read_isolated(p: Path, *, fmt, units, solid, tolerances, errors: list[str], max_faces=None) -> Part:
-    """Read a file OCCT found errors in (syntax errors, unresolved references) in a child process.
+def _child_read(path: str, fmt: str, units, solid, tolerances, max_faces) -> tuple:
+    """The read, in a child process: ("part", Part), ("error", (reason, path, line)) or
+    ("limit", message) — plain data, since not every exception pickles."""
+    global _IN_CHILD
+    _IN_CHILD = True
+    try:
+        return ("part", read_cad(path, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces))
+    except ReadError as exc:
+        return ("error", (exc.reason, exc.path, exc.line))
+    except LimitError as exc:
+        return ("limit", str(exc))
 
-    OCCT's ``TransferRoots`` can crash the process (SIGSEGV) on such files even though
-    ``ReadFile`` returned RetDone; in a child, a crash becomes a :class:`ReadError`.
-    Costs one interpreter start and OCP import (≈ 2 s); clean files never come here.
+
+def _in_child(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: list[str] | None = None) -> Part:
+    """Read the file entirely in a child process and return its Part.
+
+    Used for IGES and BREP files, and for a STEP file OCCT found errors in (``suspect``
+    holds them).  OCCT's IGES and BREP parsers build damaged shapes without a word of
+    warning (a curve of an unknown type, an edge without its geometry) and the next
+    OCCT call that walks them (BRepCheck, ShapeFix, the mesher) crashes (SIGSEGV) or
+    hangs; nothing tells such a file apart beforehand.  ``TransferRoots`` can crash on
+    a STEP file whose ``ReadFile`` reported errors; its parser has also been seen to
+    loop forever in a fresh interpreter on a file it had just parsed in this one.
+
+    So the read runs in a fork (:func:`gripselect.isolation.run_forked`; where there is
+    no fork, a fresh interpreter, ≈ 2 s more) and its Part or ReadError comes back; a
+    crash or a hang there becomes a ReadError here: the parser must return within
+    PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
+    FORKED_TIMEOUT_S (ISOLATED_TIMEOUT_S in a fresh interpreter).  The forked child
+    meshes on one thread (OCCT's thread pool does not survive a fork).
     """
-    import pickle
-    import subprocess
-    import sys
-
-    import gripselect
+    from .. import isolation
 
     src = str(p)
-    reason = "; ".join(errors[:3])
-    with tempfile.TemporaryDirectory(prefix="gripselect-read-") as tmp:
-        request, result = Path(tmp) / "request.pickle", Path(tmp) / "result.pickle"
-        request.write_bytes(pickle.dumps(
-            {"path": src, "fmt": fmt, "units": units, "solid": solid, "tolerances": tolerances, "result": str(result),
-             "max_faces": max_faces}
-        ))
-        env = dict(os.environ)
-        root = str(Path(gripselect.__file__).resolve().parents[1])
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        try:
-            proc = subprocess.run(
-                # not ``-m gripselect.readers.step``: that runs this module twice (as __main__
-                # and when imported), and OCCT's STEP parser then looped forever on a damaged file
-                [sys.executable, "-c", "import sys; from gripselect.readers.step import _child_main; "
-                 "sys.exit(_child_main(sys.argv[1]))", str(request)],
-                env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                timeout=ISOLATED_TIMEOUT_S,
-            )
-        except subprocess.TimeoutExpired:
-            raise ReadError(
-                f"OCCT found errors in the file (OCCT: {reason}) and reading it took over {ISOLATED_TIMEOUT_S:g} s; "
-                "expected a valid file",
-                path=src,
-            ) from None
-        if proc.returncode != 0 or not result.exists():
-            import signal
-
-            if proc.returncode < 0:
-                try:
-                    how = f"crashed ({signal.Signals(-proc.returncode).name})"
-                except ValueError:
-                    how = f"crashed (signal {-proc.returncode})"
-            else:
-                tail = proc.stderr.decode("utf-8", "replace").strip().splitlines()[-1:] or [""]
-                how = f"failed (exit {proc.returncode}{': ' + tail[0] if tail[0] else ''})"
-            raise ReadError(
-                f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and {how} while reading it; "
-                "expected a valid file",
-                path=src,
-            )
-        kind, payload = pickle.loads(result.read_bytes())
+    reason = "; ".join((suspect or [])[:3])
+    corrupted = f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and " if suspect else ""
+    args = dict(path=src, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+    forked = hasattr(os, "fork")
+    try:
+        if forked:
+            parse_s = PARSE_TIMEOUT_S + PARSE_TIMEOUT_S_PER_MB * p.stat().st_size / 2**20
+            kind, payload = isolation.run_forked(lambda: _child_read(**args), deadline_s=FORKED_TIMEOUT_S, stage_s=parse_s)
+        else:
+            kind, payload = isolation.run_in_interpreter("gripselect.readers.step:_child_read", args,
+                                                         deadline_s=ISOLATED_TIMEOUT_S)
+    except isolation.ChildLate as late:
+        what = (f"OCCT's parser did not finish in {late.seconds:.3g} s (it loops forever on some damaged files)"
+                if late.stage else f"OCCT did not finish reading the file in {late.seconds:g} s")
+        raise ReadError(f"{corrupted}{what}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=src) from None
+    except isolation.ChildCrashed as crash:
+        if suspect:
+            raise ReadError(f"{corrupted}crashed ({crash.how}) while reading it; expected a valid file", path=src) from None
+        raise ReadError(f"OCCT crashed ({crash.how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}",
+                        path=src) from None
+    except isolation.ChildFailed as failed:
+        if failed.detail.startswith(("exit", "no result")):
+            if suspect:
+                raise ReadError(f"{corrupted}failed ({failed.detail}) while reading it; expected a valid file",
+                                path=src) from None
+            raise ReadError(f"reading the file failed in a child process ({failed.detail}); "
+                            f"expected {_FORMAT_LABEL[fmt]}", path=src) from None
+        raise RuntimeError(f"reading {p} failed in the child process: {failed.detail}") from None  # a bug
     if kind == "error":
         message, epath, line = payload
         raise ReadError(message, path=epath, line=line)
     if kind == "limit":
         raise LimitError(payload)
-    part: Part = payload
-    _freeze(part)
-    warnings = list(part.warnings) + [
-        "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
-    ]
-    return replace(part, warnings=tuple(warnings))
+    _freeze(payload)
+    if suspect:
+        warnings = list(payload.warnings) + [
+            "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
+        ]
+        return replace(payload, warnings=tuple(warnings))
+    return payload
 
 
 def _freeze(part: Part) -> None:
     """Make the arrays of an unpickled part read-only again."""
-    for arr in (part.vertices, part.triangles, part.triangle_face, part.mass.centroid, part.mass.inertia):
+    for arr in (part.vertices, part.triangles, part.triangle_face, part.mass_properties.centroid, part.mass_properties.inertia):
         arr.flags.writeable = False
     for f in part.faces:
         for arr in (*f.loops, f.centroid, f.normal, f.axis, f.origin):
             if isinstance(arr, np.ndarray):
                 arr.flags.writeable = False
-
-
-def _child_main(request_path: str) -> int:
-    """Entry of the child process: read the file, pickle the Part or the ReadError."""
-    import pickle
-
-    global _IN_CHILD
-    _IN_CHILD = True
-    req = pickle.loads(Path(request_path).read_bytes())
-    try:
-        part = read_cad(req["path"], fmt=req["fmt"], units=req["units"], solid=req["solid"], tolerances=req["tolerances"],
-                        max_faces=req.get("max_faces"))
-        out = ("part", part)
-    except ReadError as exc:
-        out = ("error", (exc.reason, exc.path, exc.line))
-    except LimitError as exc:
-        out = ("limit", str(exc))
-    Path(req["result"]).write_bytes(pickle.dumps(out))
-    return 0
 
 
 # -- reading ---------------------------------------------------------------------------------------
@@ -560,255 +606,29 @@ def _captured_messages():
                     lines.append(line)
 
 
-def _sniff(p: Path, fmt: str, src: str) -> None:
-    """Refuse files OCCT should not see: unreadable, empty, binary, the wrong kind, truncated.
-
-    OCCT's IGES and BREP readers crash or hang on truncated files, so those two formats
-    get a structural check (IGES: the terminate record's section counts; BREP: the
-    TShapes count and the root shape line) before OCCT reads them.
-    """
-    expected = _FORMAT_LABEL[fmt]
-    try:
-        size = p.stat().st_size
-        with p.open("rb") as fh:
-            data = fh.read() if fmt in ("iges", "brep") else fh.read(4096)
-    except OSError as exc:
-        raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=src) from None
-    head = data[:4096]
-    if size == 0 or not head.strip():
-        raise ReadError(f"the file is empty; expected {expected}", path=src)
-    text = head.lstrip(b"\xef\xbb\xbf")
-    if b"\x00" in text:
-        raise ReadError(f"this is a binary file, not {expected}", path=src)
-    first = text.lstrip()[:60].decode("latin-1").splitlines()[0] if text.strip() else ""
-    if fmt == "step":
-        if not text.lstrip().upper().startswith(b"ISO-10303-21"):
-            raise ReadError(f"not a STEP file: expected it to begin with 'ISO-10303-21;', found {first!r}", path=src)
-    elif fmt == "iges":
-        _check_iges(data.decode("latin-1"), first, src)
-    elif fmt == "brep":
-        _check_brep(data.decode("latin-1"), first, src)
-
-
-def _check_iges(text: str, first: str, src: str) -> None:
-    import re
-
-    lines = [ln.rstrip("\r\n") for ln in text.splitlines()]
-    while lines and not lines[-1].strip():
-        lines.pop()
-    if not lines or len(lines[0]) < 73 or lines[0][72] not in "SGBC":
-        raise ReadError(
-            "not an IGES file: expected 80-column records with the section letter (S or G) in column 73, "
-            f"found {first!r}",
-            path=src,
-        )
-    if lines[0][72] in "BC":
-        raise ReadError("this is a binary or compressed IGES file; gripselect reads the fixed 80-column ASCII form", path=src)
-    counts = {k: 0 for k in "SGDPT"}
-    for number, ln in enumerate(lines, start=1):
-        letter = ln[72] if len(ln) >= 73 else ""
-        if letter not in counts:
-            raise ReadError(
-                f"line {number} is not an IGES record (expected a section letter S, G, D, P or T in column 73, "
-                f"found {letter or 'a short line'!r}); is the file truncated or damaged?",
-                path=src,
-                line=number,
-            )
-        counts[letter] += 1
-    last = lines[-1]
-    m = re.match(r"S\s*(\d+)G\s*(\d+)D\s*(\d+)P\s*(\d+)", last[:32])
-    if last[72:73] != "T" or not m:
-        raise ReadError("the IGES file has no terminate (T) record at its end: it is truncated", path=src, line=len(lines))
-    declared = dict(zip("SGDP", (int(g) for g in m.groups())))
-    for k in "SGDP":
-        if declared[k] != counts[k]:
-            raise ReadError(
-                f"the IGES terminate record declares {declared[k]} {k} record(s) but the file has {counts[k]}: "
-                "it is truncated or damaged",
-                path=src,
-                line=len(lines),
-            )
-
-
-_BREP_TSHAPE_TYPES = {"Ve", "Ed", "Wi", "Fa", "Sh", "So", "CS", "Co"}
-_BREP_SECTIONS = ("Locations", "Curve2ds", "Curves", "Polygon3D", "PolygonOnTriangulations", "Polygon2D", "Surfaces",
-                  "Triangulations", "TShapes")
-#: a token that is none of: a number, a shape reference (+12, -3, i4, e5), "*", a section
-#: name, a shape type, a regularity (CN, 13C0), "p".  OCCT's BREP parser reads such a token as garbage without any
-#: error, and the shape it builds crashes BRepCheck later (SIGSEGV).
-_BREP_BAD_TOKEN = None
-
-
-def _check_brep(text: str, first: str, src: str) -> None:
-    import re
-
-    if "CASCADE Topology V" not in text[:300]:
-        raise ReadError(f"not an OCCT BREP file: expected a 'CASCADE Topology V…' header, found {first!r}", path=src)
-    lines = text.splitlines()
-    start = next((i for i, ln in enumerate(lines) if ln.startswith("TShapes ")), None)
-    if start is None:
-        raise ReadError("the BREP file has no TShapes section: it is truncated or damaged", path=src)
-    try:
-        declared = int(lines[start].split()[1])
-    except (IndexError, ValueError):
-        raise ReadError(f"the BREP file's TShapes header {lines[start]!r} has no count", path=src, line=start + 1) from None
-    found = sum(1 for ln in lines[start + 1 :] if ln.strip() in _BREP_TSHAPE_TYPES)
-    tail = [ln for ln in lines[start + 1 :] if ln.strip()]
-    _check_brep_tokens(text, lines, src)
-    if found != declared or not tail or not re.fullmatch(r"[+\-ie]\d+ \d+", tail[-1].strip()):
-        raise ReadError(
-            f"the BREP file declares {declared} shapes but holds {found}"
-            + ("" if tail and re.fullmatch(r"[+\-ie]\d+ \d+", tail[-1].strip()) else " and ends without its root shape")
-            + ": it is truncated or damaged",
-            path=src,
-        )
-
-
-def _check_brep_tokens(text: str, lines: list[str], src: str) -> None:
-    """Every token after the header must be a number, a shape reference, ``*``, a
-    section name or a shape type; numbers must be finite."""
-    import re
-
-    global _BREP_BAD_TOKEN
-    if _BREP_BAD_TOKEN is None:
-        allowed = "|".join([r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", r"[+\-ie]\d+", r"\*",
-                            r"\d*(?:C[0-3N]|G[12])",  # an edge's regularity, glued to the index before it
-                            "p",  # "p deflection" of a polygon on a triangulation
-                            *_BREP_SECTIONS, *sorted(_BREP_TSHAPE_TYPES)])
-        _BREP_BAD_TOKEN = re.compile(rf"(?<!\S)(?!(?:{allowed})(?!\S))\S+")
-    head = next((i for i, ln in enumerate(lines) if "CASCADE Topology V" in ln), 0) + 1
-    body = "\n".join(lines[head:])
-    bad = _BREP_BAD_TOKEN.search(body)
-    if bad is None:  # 1e999: not finite
-        huge = r"(?<!\S)[-+]?(?:\d+\.?\d*|\.\d+)[eE][-+]?\d{3,}(?!\S)"
-        bad = next((m for m in re.finditer(huge, body) if not math.isfinite(float(m.group(0)))), None)
-    if bad is not None:
-        raise ReadError(
-            f"the BREP data holds {bad.group(0)[:40]!r} where a number or a shape record should be: the file is damaged",
-            path=src,
-            line=head + body.count("\n", 0, bad.start()) + 1,
-        )
-
-
-def _read_forked(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: list[str] | None = None) -> Part:
-    """Read an IGES or BREP file (or a suspect STEP file: ``suspect`` holds the errors
-    OCCT found in it) entirely in a forked child and return its Part.
-
-    OCCT's IGES and BREP parsers build damaged shapes without a word of warning (a curve
-    of an unknown type, an edge without its geometry) and the next OCCT call that
-    walks them (BRepCheck, ShapeFix, the mesher) crashes (SIGSEGV) or hangs; nothing
-    tells such a file apart beforehand.  So the whole read runs in a fork of this
-    process (no interpreter start, no re-import) and its Part or ReadError comes back
-    pickled; a crash or a hang there becomes a ReadError here: the parser must return
-    within PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
-    FORKED_TIMEOUT_S.  The child meshes on one thread (OCCT's thread pool does not
-    survive a fork).
-
-    A STEP file OCCT found errors in (``suspect``) comes here because ``TransferRoots``
-    can crash on it; its parser has also been seen to loop forever in a fresh
-    interpreter on a file it had just parsed in this one, hence the same deadlines.
-    """
-    import pickle
-    import signal
-
-    import select
-
-    reason = "; ".join((suspect or [])[:3])
-    corrupted = f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and " if suspect else ""
-
-    fd, tmp = tempfile.mkstemp(prefix="gripselect-read-", suffix=".pickle")
-    os.close(fd)
-    parsed_r, parsed_w = os.pipe()
-    try:
-        pid = os.fork()
-        if pid == 0:  # the child: read, write the result, leave without any Python clean-up
-            code = 0
-            try:
-                global _IN_CHILD, _FORKED, _PARSED_FD
-                _IN_CHILD = _FORKED = True
-                os.close(parsed_r)
-                _PARSED_FD = parsed_w
-                import faulthandler
-
-                faulthandler.disable()  # a crash here is expected and reported by the parent
-                devnull = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(devnull, 1)
-                os.dup2(devnull, 2)
-                try:
-                    out = ("part", read_cad(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances,
-                                            max_faces=max_faces))
-                except ReadError as exc:
-                    out = ("error", (exc.reason, exc.path, exc.line))
-                except LimitError as exc:
-                    out = ("limit", str(exc))
-                except BaseException as exc:  # a bug: surfaces as one in the parent
-                    out = ("bug", f"{type(exc).__name__}: {exc}")
-                with open(tmp, "wb") as fh:
-                    pickle.dump(out, fh)
-            except BaseException:
-                code = 1
-            finally:
-                os._exit(code)
-        os.close(parsed_w)
-        parsed_w = -1
-        start = time.monotonic()
-        deadline = start + FORKED_TIMEOUT_S
-        size_mb = p.stat().st_size / 2**20
-        parse_limit = PARSE_TIMEOUT_S + PARSE_TIMEOUT_S_PER_MB * size_mb
-        parsed = False
-        while True:
-            done, status = os.waitpid(pid, os.WNOHANG)
-            if done:
-                break
-            now = time.monotonic()
-            if not parsed and select.select([parsed_r], [], [], 0)[0]:
-                parsed = bool(os.read(parsed_r, 1))
-            late = None
-            if not parsed and now - start > parse_limit:
-                late = f"OCCT's parser did not finish in {parse_limit:.3g} s (it loops forever on some damaged files)"
-            elif now > deadline:
-                late = f"OCCT did not finish reading the file in {FORKED_TIMEOUT_S:g} s"
-            if late:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                raise ReadError(f"{corrupted}{late}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=str(p))
-            time.sleep(0.002)
-        if os.WIFSIGNALED(status):
-            try:
-                how = signal.Signals(os.WTERMSIG(status)).name
-            except ValueError:
-                how = f"signal {os.WTERMSIG(status)}"
-            if suspect:
-                raise ReadError(f"{corrupted}crashed ({how}) while reading it; expected a valid file", path=str(p))
-            raise ReadError(f"OCCT crashed ({how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}", path=str(p))
-        try:
-            with open(tmp, "rb") as fh:
-                kind, payload = pickle.load(fh)
-        except (OSError, EOFError, pickle.UnpicklingError):
-            raise ReadError(f"reading the file failed in a child process (exit {os.WEXITSTATUS(status)}); "
-                            f"expected {_FORMAT_LABEL[fmt]}", path=str(p)) from None
-    finally:
-        for fd_ in (parsed_r, parsed_w):
-            if fd_ >= 0:
-                os.close(fd_)
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-    if kind == "error":
-        message, epath, line = payload
-        raise ReadError(message, path=epath, line=line)
-    if kind == "limit":
-        raise LimitError(payload)
-    if kind == "bug":
-        raise RuntimeError(f"reading {p} failed in the child process: {payload}")
-    _freeze(payload)
-    if suspect:
-        warnings = list(payload.warnings) + [
-            "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
-        ]
-        return replace(payload, warnings=tuple(warnings))
-    return payload
+def _labelled_faces(faces: list[Face], final, before: _IndexedMap, labels: list[tuple[str | None, str | None]],
+                    warnings: list[str]) -> list[Face]:
+    """The faces with the file's face names and colours (``labels``, in the order of
+    ``before``: the faces of the solid as transferred).  ``final`` is the solid the
+    faces were made from, after scaling or repair: a face it shares with ``before``
+    takes that face's label, else (a scaled copy, a repair that kept the face count) the
+    label of the face with its index."""
+    fmap = _map(final, TopAbs_FACE)
+    same_count = fmap.Size() == before.Size()
+    out, lost = [], 0
+    for i, face in enumerate(faces):
+        k = before.FindIndex(fmap.FindKey(i + 1)) if i < fmap.Size() else 0
+        if k == 0 and same_count:
+            k = i + 1
+        if k == 0:
+            lost += 1
+            out.append(face)
+            continue
+        cad_name, color = labels[k - 1]
+        out.append(replace(face, cad_name=cad_name, color=color) if (cad_name or color) else face)
+    if lost and any(n or c for n, c in labels):
+        warnings.append(f"the repair changed the solid's faces: {lost} face(s) lost the names and colours the file gave them")
+    return out
 
 
 def _occt_errors(lines: list[str]) -> list[str]:
@@ -830,19 +650,25 @@ def _occt_reason(lines: list[str], n: int = 3) -> str:
     return f" (OCCT: {'; '.join(errs[:n])})"
 
 
-def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[str], list[str]]:
+def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[str], list[str], object]:
     """Read and transfer the file.
 
-    Returns (shape in mm, the declared unit name or None, warnings, OCCT's error lines).
+    Returns (shape in mm, the declared unit name or None, warnings, OCCT's error lines,
+    the names and colours: a :class:`~gripselect.readers.stepmeta.ShapeLabels` for STEP,
+    else None).
     """
-    _sniff(p, fmt, src)
+    sniff_cad(p, fmt, src)
     warnings: list[str] = []
     occt: list[str] = []
     declared: str | None = None
+    labels = None
     if fmt == "step":
-        reader = STEPControl_Reader()
+        from .stepmeta import caf_reader, transfer
+
+        caf = caf_reader()  # XCAF: keeps names and colours; its Reader() is a STEPControl_Reader
         with _captured_messages() as msgs:
-            status = reader.ReadFile(str(p))
+            status = caf.ReadFile(str(p))
+        reader = caf.Reader()  # a copy sharing the work session (the model, its checks, units)
         _parsed()
         if status != IFSelect_RetDone:
             hint = " — is the file truncated?" if any("end of file" in m for m in msgs) else ""
@@ -871,8 +697,9 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
                 path=src,
             )
         with _captured_messages() as msgs:
-            reader.TransferRoots()
-            shape = reader.OneShape()
+            labels = transfer(caf)
+            # Reader() returns a copy: take it after the transfer, for the shapes it made
+            shape = caf.Reader().OneShape()
         occt += msgs
     elif fmt == "iges":
         reader = IGESControl_Reader()
@@ -904,7 +731,7 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
         declared = None
     if shape is None or shape.IsNull() or _count(shape, TopAbs_FACE) == 0:
         raise ReadError(f"the file holds no faces (expected a solid; found {_describe(shape)}){_occt_reason(occt)}", path=src)
-    return shape, declared, warnings, _occt_errors(occt)
+    return shape, declared, warnings, _occt_errors(occt), labels
 
 
 def _model_fails(reader) -> list[str]:
@@ -932,14 +759,9 @@ def _model_fails(reader) -> list[str]:
 
 def _parsed() -> None:
     """In the forked child, tell the parent that OCCT's parser has returned."""
-    global _PARSED_FD
-    if _PARSED_FD >= 0:
-        try:
-            os.write(_PARSED_FD, b"p")
-            os.close(_PARSED_FD)
-        except OSError:
-            pass
-        _PARSED_FD = -1
+    from ..isolation import stage_done
+
+    stage_done()
 
 
 def _unit_from_mm(mm: float) -> str | None:
@@ -1236,7 +1058,9 @@ def _analyse(solid, src: str, warnings: list[str], tol: Tolerances, *, mass: Mas
     with _captured_messages():
         # not in parallel in a forked child: OCCT's thread pool, made before the fork,
         # has no threads there, and the mesher would wait for them forever
-        BRepMesh_IncrementalMesh(solid, deflection, False, ANGULAR_DEFLECTION_RAD, not _FORKED)
+        from ..isolation import in_fork
+
+        BRepMesh_IncrementalMesh(solid, deflection, False, ANGULAR_DEFLECTION_RAD, not in_fork())
 
     # per-face triangulations in part coordinates
     face_shapes = [TopoDS.Face(fmap.FindKey(i)) for i in range(1, nf + 1)]
@@ -1442,9 +1266,9 @@ def _clip_names(names: list[str], n: int = 8) -> str:
 def _face_loops(face, edge_nodes, node_index, vertices: np.ndarray, deflection: float, emap) -> list[np.ndarray]:
     """The face's loops as (k, 3) polylines (outer wire first), from the mesh's edge polygons.
 
-    Each wire's edges are chained head to tail (the merged mesh vertices make the joints
-    exact), so a loop's direction follows its first edge; planar loops are re-oriented
-    later (outer counter-clockwise about the normal).
+    ``BRepTools_WireExplorer`` gives each wire's edges in order, head to tail (the merged
+    mesh vertices make the joints exact); planar loops are re-oriented later (outer
+    counter-clockwise about the normal).
     """
     ids_of: dict[int, np.ndarray] = {}
     for ei, _, ids in edge_nodes:
@@ -1488,35 +1312,21 @@ def _face_loops(face, edge_nodes, node_index, vertices: np.ndarray, deflection: 
 
 
 def _chain(chunks: list[np.ndarray]) -> np.ndarray:
-    """Join edge polylines head to tail into one closed polyline (closing point dropped)."""
+    """Join a wire's edge polylines into one closed polyline (closing point dropped).
+
+    ``chunks`` come in ``BRepTools_WireExplorer``'s order, each already in its edge's
+    direction in the wire (reversed edges reversed), so each starts where the last one
+    ended: the joints (and points repeated by degenerated edges) are dropped.
+    """
     chunks = [c for c in chunks if len(c)]
     if not chunks:
         return np.zeros((0, 3))
-
-    def close(a, b) -> float:
-        return float(np.linalg.norm(a - b))
-
-    if len(chunks) >= 2:
-        first, second = chunks[0], chunks[1]
-        ends = (second[0], second[-1])
-        if min(close(first[0], q) for q in ends) < min(close(first[-1], q) for q in ends):
-            chunks[0] = first[::-1]
-    out = [chunks[0]]
-    at = chunks[0][-1]
-    for c in chunks[1:]:
-        if close(c[-1], at) < close(c[0], at):
-            c = c[::-1]
-        if close(c[0], at) <= 1e-9 * (1.0 + float(np.abs(at).max())):
-            c = c[1:]
-        if len(c):
-            out.append(c)
-            at = c[-1]
-    pts = np.vstack(out)
-    # drop repeated consecutive points (degenerated edges) and the closing point
+    pts = np.vstack(chunks)
+    eps = 1e-9 * (1.0 + float(np.abs(pts).max()))
     keep = np.ones(len(pts), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > eps
     pts = pts[keep]
-    if len(pts) >= 2 and close(pts[0], pts[-1]) <= 1e-9 * (1.0 + float(np.abs(pts[0]).max())):
+    if len(pts) >= 2 and float(np.linalg.norm(pts[0] - pts[-1])) <= eps:
         pts = pts[:-1]
     return pts
 

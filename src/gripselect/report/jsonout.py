@@ -34,8 +34,11 @@ def _vec(v) -> list[float]:
 
 
 def part_to_dict(part) -> dict:
+    """The part's summary.  A part whose file names or colours its faces (STEP through
+    XCAF) also has ``color`` (its solid's ``#rrggbb``, or null) and ``faces``: per face
+    ``id`` (``fN``), ``name`` (the file's face name, or null) and ``color``."""
     s = part.summary()
-    return {
+    out = {
         "name": s["name"],
         "source": s["source"],
         "format": s["format"],
@@ -50,6 +53,10 @@ def part_to_dict(part) -> dict:
         "mass_exact": s["mass_exact"],
         "warnings": s["warnings"],
     }
+    if part.meta.get("color") or any(f.cad_name or f.color for f in part.faces):
+        out["color"] = part.meta.get("color")
+        out["faces"] = [{"id": f.name, "name": f.cad_name, "color": f.color} for f in part.faces]
+    return out
 
 
 def faces_to_list(part) -> list[dict]:
@@ -64,6 +71,8 @@ def faces_to_list(part) -> list[dict]:
             "area_mm2": _r(f.area),
             "centroid_mm": _vec(f.centroid),
             "loops": len(f.loops),
+            "cad_name": f.cad_name,
+            "color": f.color,
         }
         if f.normal is not None:
             d["normal"] = _vec(f.normal)
@@ -75,12 +84,32 @@ def faces_to_list(part) -> list[dict]:
     return out
 
 
+#: what an evaluation's ``status`` means, in words (terminal, HTML)
+STATUS_TEXT = {
+    "practical": "practical",
+    "failed": "failed",
+    "not_evaluated": "not evaluated (best-first stopped)",
+}
+
+
+def evaluation_status(e: Evaluation) -> str:
+    """``practical``, ``failed`` (a filter failed) or ``not_evaluated`` (it passed the
+    coarse filters, and best-first posing stopped before posing it: neither practical
+    nor a failure)."""
+    if e.failures:
+        return "failed"
+    if e.pending:
+        return "not_evaluated"
+    return "practical"
+
+
 def _evaluation(e: Evaluation | None, score) -> dict | None:
     if e is None:
         return None
     out = {
         "device": e.device,
         "practical": e.practical,
+        "status": evaluation_status(e),
         "failures": [f.to_dict() for f in e.failures],
         "checks": list(e.checks),
         "score": _r(score.value) if score is not None else None,
@@ -162,6 +191,9 @@ def plan_to_dict(plan) -> dict:
             "table_normal": _vec(placement.up) if placement is not None else None,
             "resting_faces": list(placement.faces) if placement is not None else [],
             "rest_probability": _r(placement.probability) if placement is not None and placement.probability is not None else None,
+            "stable_poses": [{"faces": list(sp.faces), "name": sp.label, "probability": _r(sp.probability),
+                              "margin": _r(sp.margin), "planar": sp.planar, "down": _vec(sp.down)}
+                             for sp in plan.stable_poses],
             "part2world": pose_dict(placement.part2world) if placement is not None else None,
             "material": setup.material,
             "density_kg_m3": _r(setup.density),
@@ -181,6 +213,8 @@ def plan_to_dict(plan) -> dict:
             "reasons": list(sel.reasons),
             "skipped": [{"candidate": cid, "reason": why} for cid, why in sel.skipped],
             "skipped_clamps": [{"candidate": cid, "reason": why} for cid, why in sel.skipped_clamps],
+            "pick_grip": chosen(sel.pick_grip, grips, sel.pick_grip_pose),
+            "suggestions": list(sel.suggestions),
         },
         "timings_s": {k: _r(v, 6) for k, v in plan.timings.items()},
         "notes": list(plan.notes),

@@ -1,0 +1,249 @@
+"""Hand-over: can the grasp that carried the part leave it clamped in the vise?
+
+The thesis forbids a grip and a clamp that share a face (§5.2).  On real parts that
+rule refuses far too much: a round shaft has one cylindrical face, so a grip across
+its diameter and a clamp across it always "share" it, though pads and jaws may be
+100 mm apart.  ``handover="geometry"`` (the default) judges the hand-over by what
+really collides instead:
+
+- the **patches**: a pad's contact patch and a jaw's contact patch must stay
+  ``clearance`` apart on the part (default 5 mm), measured in 3-D between the patch
+  polygons (exactly when they lie in one plane, else on a 0.5 mm sampling);
+- the **bodies**: the gripper's pads, fingers and palm must not intersect the vise's
+  jaws, parallels or bed at the moment the vise closes (the gripper closed on the
+  part), at release (the gripper open to its pre-grasp opening) and along the retreat
+  (the open gripper swept back ``gripper.retreat`` along its approach axis).
+
+``handover="faces"`` is the thesis' rule plus the bodies at the grasp (what
+gripselect did before); ``--scoring seed`` uses it, so the thesis' cube trial is
+unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .collision import approach_boxes, boxes_collide, gripper_boxes, vise_boxes
+from .geometry import compose, invert, transform_points
+
+__all__ = ["HANDOVER_MODES", "HANDOVER_CLEARANCE", "Conflict", "conflict", "patch_distance", "faces_conflict"]
+
+HANDOVER_MODES = ("geometry", "faces")
+#: default least distance (mm) between a pad's and a jaw's contact patches on the part
+HANDOVER_CLEARANCE = 5.0
+#: sampling step (mm) of the patch distance when the patches lie in different planes
+SAMPLE_MM = 0.5
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Why a grasp pose and a clamp pose cannot hand over.
+
+    kind : ``patches`` (too close on the part), ``bodies`` (gripper into the vise) or
+        ``faces`` (the thesis' shared-face rule).
+    message : what, measured.
+    depth : for ``bodies``, how far (mm) the lowest gripper point is below the tops of
+        the jaws plus the clearance (what would fix it), else 0.
+    """
+
+    kind: str
+    message: str
+    depth: float = 0.0
+
+
+def faces_conflict(grip_faces, clamp_faces, clamp_id: int) -> Conflict | None:
+    """The thesis' rule: a grip and a clamp that share a face interfere."""
+    shared = set(grip_faces) & set(clamp_faces)
+    if shared:
+        return Conflict("faces", f"shares face {', '.join(sorted(shared))} with clamp #{clamp_id}")
+    return None
+
+
+def _polygons(patch) -> list:
+    """The non-empty polygons of a patch geometry."""
+    if patch is None:
+        return []
+    return [g for g in getattr(patch, "geoms", [patch]) if not g.is_empty and g.geom_type == "Polygon" and g.area > 0]
+
+
+def _boundary(polys, contact2part: np.ndarray, y: float) -> np.ndarray:
+    """Points SAMPLE_MM apart (at most) along the polygons' rings, in the part (k, 3)."""
+    import shapely
+
+    pts = []
+    for g in polys:
+        ring = shapely.segmentize(g, SAMPLE_MM)
+        pts.extend([np.asarray(ring.exterior.coords)] + [np.asarray(r.coords) for r in ring.interiors])
+    if not pts:
+        return np.zeros((0, 3))
+    xy = np.vstack(pts)
+    return transform_points(contact2part, np.column_stack([xy[:, 0], np.full(len(xy), y), xy[:, 1]]))
+
+
+def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys) -> float:
+    """The least exact distance (mm) from part-frame points to polygons lying in a
+    contact frame's plane at contact y: the height over the plane and the in-plane
+    distance to the polygon, together."""
+    import shapely
+
+    if len(points) == 0 or not polys:
+        return math.inf
+    q = transform_points(invert(np.asarray(contact2part, dtype=float)), points)
+    h = q[:, 1] - y
+    flat = shapely.points(q[:, 0], q[:, 2])
+    return min(float(np.sqrt(h * h + shapely.distance(flat, g) ** 2).min()) for g in polys)
+
+
+def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
+    """Whether grip polygons (grip contact (x, z) at y = gy) and clamp polygons (clamp
+    contact (x, z) at y = cy), in two planes that are not parallel, cut through each
+    other: both meet the planes' common line at a common point."""
+    import shapely
+
+    # the clamp-frame height over the clamp plane, for grip-plane points (x, z): affine
+    a, b = float(g2c[1, 0]), float(g2c[1, 2])
+    c = float(g2c[1, 1] * gy + g2c[1, 3]) - cy
+    if math.hypot(a, b) < 1e-12:
+        return False
+    x0, z0, x1, z1 = shapely.union_all(gpolys).bounds
+    r = math.hypot(x1 - x0, z1 - z0) + 1.0
+    mx, mz = (x0 + x1) / 2, (z0 + z1) / 2
+    # the line a x + b z + c = 0, through the point nearest the box centre
+    t = -(a * mx + b * mz + c) / (a * a + b * b)
+    px, pz = mx + a * t, mz + b * t
+    dx, dz = -b / math.hypot(a, b), a / math.hypot(a, b)
+    line = shapely.LineString([(px - r * dx, pz - r * dz), (px + r * dx, pz + r * dz)])
+    for gp in gpolys:
+        seg = gp.intersection(line)
+        if seg.is_empty:
+            continue
+        for g in getattr(seg, "geoms", [seg]):
+            xy = np.asarray(g.coords)
+            if len(xy) == 0:
+                continue
+            q = transform_points(g2c, np.column_stack([xy[:, 0], np.full(len(xy), gy), xy[:, 1]]))[:, [0, 2]]
+            moved = shapely.LineString(q) if len(q) > 1 else shapely.Point(q[0])
+            if any(moved.intersects(cp) for cp in cpolys):
+                return True
+    return False
+
+
+def _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp_width) -> float:
+    """A lower bound (mm) of the distance between the two sets of patches: the gap
+    between their axis-aligned bounding boxes in the part frame."""
+    def box(patches, c2p, width):
+        pts = []
+        for patch, sign in zip(patches, (1.0, -1.0)):
+            if patch is None or patch.is_empty:
+                continue
+            x0, z0, x1, z1 = patch.bounds
+            y = sign * width / 2
+            pts.append(np.array([[x, y, z] for x in (x0, x1) for z in (z0, z1)]))
+        if not pts:
+            return None
+        q = transform_points(np.asarray(c2p, dtype=float), np.vstack(pts))
+        return q.min(axis=0), q.max(axis=0)
+
+    a, b = box(grip_patches, grip_c2p, grip_width), box(clamp_patches, clamp_c2p, clamp_width)
+    if a is None or b is None:
+        return math.inf
+    gap = np.maximum(0.0, np.maximum(a[0] - b[1], b[0] - a[1]))
+    return float(np.linalg.norm(gap))
+
+
+def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_c2p: np.ndarray, clamp_width: float,
+                   clamp_patches, at_least: float | None = None) -> float:
+    """The least distance (mm) on the part between a grasp's pad patches and a clamp's
+    jaw patches (each as shapely polygons in its candidate's contact (x, z), at contact
+    y = ±width/2).  Patches in one plane are compared exactly in that plane.  Otherwise
+    the grasp's patches are sampled SAMPLE_MM apart (boundary and inside) and each
+    sample's exact distance to the jaw's patch is taken (its height over the jaw's plane
+    and its in-plane distance to the polygon); the least, less SAMPLE_MM (more than the
+    sampling can miss), so the result never overstates the distance.
+
+    ``at_least`` (mm): the caller only needs to know whether the distance is below it;
+    when the patches' bounding boxes are already that far apart, that lower bound is
+    returned without sampling."""
+    import shapely
+
+    if at_least is not None:
+        bound = _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp_width)
+        if bound >= at_least:
+            return bound
+
+    g2c = compose(invert(clamp_c2p), grip_c2p)  # grip contact → clamp contact
+    best = math.inf
+    grips = [(sign * grip_width / 2, _polygons(p)) for p, sign in zip(grip_patches, (1.0, -1.0))]
+    clamps = [(sign * clamp_width / 2, _polygons(p)) for p, sign in zip(clamp_patches, (1.0, -1.0))]
+    for gy, gpolys in grips:
+        for cy, cpolys in clamps:
+            if not gpolys or not cpolys:
+                continue
+            # the grip patch plane in the clamp frame: its normal is the grip's y axis
+            n = g2c[:3, 1]
+            y_plane = float(g2c[1, 3] + gy * g2c[1, 1])
+            if abs(abs(n[1]) - 1) < 1e-9 and abs(y_plane - cy) < 1e-6:
+                for gp in gpolys:  # one plane: exact, in it
+                    def moved(coords):
+                        c = np.asarray(coords)
+                        return transform_points(g2c, np.column_stack([c[:, 0], np.full(len(c), gy), c[:, 1]]))[:, [0, 2]]
+
+                    poly = shapely.Polygon(moved(gp.exterior.coords), [moved(r.coords) for r in gp.interiors])
+                    for cp in cpolys:
+                        best = min(best, float(poly.distance(cp)))
+                continue
+            # two planes: the least distance between two plane regions that do not meet is
+            # reached at a boundary point of one of them, so each one's boundary samples
+            # against the other's exact polygons (less the boundary sampling's error)
+            if _cross(gpolys, gy, cpolys, cy, g2c):
+                return 0.0
+            d = min(_to_polygons(_boundary(gpolys, grip_c2p, gy), clamp_c2p, cy, cpolys),
+                    _to_polygons(_boundary(cpolys, clamp_c2p, cy), grip_c2p, gy, gpolys))
+            best = min(best, max(0.0, d - SAMPLE_MM / 2))
+    return best
+
+
+def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: float = HANDOVER_CLEARANCE) -> Conflict | None:
+    """Why this grasp pose cannot hand the part over into this clamp pose, or None.
+
+    grip_cand, clamp_cand : the candidates (contact frames, widths, ids).
+    grasp : a :class:`gripselect.poses.GraspPose`; clamp : a :class:`gripselect.poses.ClampPose`.
+    """
+    d = patch_distance(np.asarray(grip_cand.contact2part), grip_cand.width, grasp.patches,
+                       np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, at_least=clearance)
+    if d < clearance:
+        return Conflict("patches", f"the pads come within {d:.1f} mm of the jaws' contact patches on the part "
+                                   f"(the hand-over needs {clearance:g} mm)")
+    jaws = vise_boxes(vise, clamp_cand.width)
+    v2p = clamp.vise2part
+    stages = (
+        ("when the vise closes", gripper_boxes(gripper, grip_cand.width)),
+        ("at release", gripper_boxes(gripper, grasp.pre_opening)),
+        ("along the retreat", approach_boxes(gripper, grasp.pre_opening, gripper.retreat)),
+    )
+    for when, boxes in stages:
+        hits = boxes_collide(boxes, grasp.gripper2part, jaws, v2p)
+        if hits:
+            body, part_of_vise = hits[0]
+            return Conflict("bodies", f"{when} the gripper's {body.replace('-approach', '')} hits the vise's "
+                                      f"{part_of_vise}", depth=below_jaw_tops(grasp, clamp, gripper, vise))
+    return None
+
+
+def below_jaw_tops(grasp, clamp, gripper, vise) -> float:
+    """How far (mm) the lowest point of the gripper (closed, open, or moved back along
+    the retreat) is below the tops of the jaws, in the vise (0 when above)."""
+    from .collision import lowest_z
+
+    g2v = compose(clamp.part2vise, np.asarray(grasp.gripper2part))
+    low = math.inf
+    for boxes, dz in ((gripper_boxes(gripper, grasp.opening), 0.0), (gripper_boxes(gripper, grasp.pre_opening), 0.0),
+                      (gripper_boxes(gripper, grasp.pre_opening), -gripper.retreat)):
+        shift = np.eye(4)
+        shift[2, 3] = dz
+        f = compose(g2v, shift)
+        low = min(low, min(lowest_z(b, f) for b in boxes))
+    return max(0.0, vise.grip_band - low)
