@@ -110,7 +110,7 @@ def test_plan_is_cached_and_byte_identical_to_the_cli(svc, tmp_path):
     assert _stored(svc)["rows"]["jobs"] == jobs_before  # nothing planned again
     # the same inputs through `gripselect plan --json`, from the file's folder
     shutil.copy(CUBE, tmp_path / "cube.flat")
-    out = cli("plan", "cube.flat", "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
+    out = cli("plan", "cube.flat", "--gripper", "cdws-gripper", "--vise", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
               "--scoring", "seed", "--json", cwd=tmp_path).stdout
     served = svc.client.get(f"/plans/{first.json()['id']}/plan.json", headers=svc.auth).text
     assert '"timings_s"' in served and _mask_timings(served) == _mask_timings(out)
@@ -190,7 +190,7 @@ def test_a_failed_job_keeps_the_cli_error(svc, tmp_path):
     assert r.status_code == 202
     doc = _wait_done(svc, r.json()["id"])
     shutil.copy(CUBE, tmp_path / "cube.flat")
-    p = cli("plan", "cube.flat", "-v", "cdws-vise", "--rest-on", "f99", "--json", cwd=tmp_path, check=False)
+    p = cli("plan", "cube.flat", "--vise", "cdws-vise", "--rest-on", "f99", "--json", cwd=tmp_path, check=False)
     assert p.returncode == 2
     assert doc["status"] == "failed" and doc["plan"] is None and doc["error"] == p.stderr.strip()
     assert svc.client.get(f"/plans/{doc['id']}/report.html", headers=svc.auth).status_code == 409
@@ -432,7 +432,7 @@ def test_the_planners_newer_options_pass_through(svc, tmp_path):
     doc = _wait_done(svc, r.json()["id"])
     assert doc["status"] == "done", doc["error"]
     shutil.copy(CUBE, tmp_path / "cube.flat")
-    out = cli("plan", "cube.flat", "-g", "cdws-gripper", "-v", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
+    out = cli("plan", "cube.flat", "--gripper", "cdws-gripper", "--vise", "cdws-vise", "--rest-on", "f4", "--expose", "S2",
               "--scoring", "seed", "--handover", "faces", "--min-contact-mm", "3", "--json", cwd=tmp_path).stdout
     served = svc.client.get(f"/plans/{doc['id']}/plan.json", headers=svc.auth).text
     assert _mask_timings(served) == _mask_timings(out)
@@ -440,3 +440,17 @@ def test_the_planners_newer_options_pass_through(svc, tmp_path):
                        ({"handover": ["faces"]}, "handover")):
         r = svc.client.post("/plans", json={"part": part["id"], **CUBE_PLAN, **bad}, headers=svc.auth)
         assert r.status_code == 422 and words in r.json()["detail"], (bad, r.text)
+
+
+def test_serve_without_the_service_extra_names_it(monkeypatch, tmp_path):
+    import sys
+
+    from typer.testing import CliRunner
+
+    from gripselect.cli import app
+
+    for name in [m for m in sys.modules if m == "fastapi" or m.startswith("fastapi.")] + ["fastapi"]:
+        monkeypatch.setitem(sys.modules, name, None)  # as if not installed
+    r = CliRunner().invoke(app, ["serve", "--data", str(tmp_path / "d")])
+    assert r.exit_code == 2, r.output
+    assert "install gripselect[service] for the workcell service" in r.stderr and "Traceback" not in r.output

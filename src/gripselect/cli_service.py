@@ -22,11 +22,11 @@ token_app = typer.Typer(no_args_is_help=True, help="API tokens of the service.")
 
 
 def _need_service():
-    try:
-        import fastapi  # noqa: F401
-        import sqlalchemy  # noqa: F401
-    except ImportError as exc:
-        raise UsageError(f"the service needs the [service] extra: pip install 'gripselect[service]' ({exc})") from None
+    """MissingExtraError (exit 2, naming the extra) unless the [service] extra is installed."""
+    from .extras import EXTRAS, require
+
+    for module in EXTRAS["service"]:
+        require(module, "service", "the workcell service")
 
 
 def _fail(message: str) -> None:

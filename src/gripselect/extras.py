@@ -20,6 +20,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "sim": ("mujoco", "coacd"),
     "cluster": ("distributed",),
     "report": ("plotly", "matplotlib"),
+    "service": ("fastapi", "uvicorn", "sqlalchemy", "alembic", "jinja2", "python_multipart"),
 }
 
 

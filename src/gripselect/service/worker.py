@@ -462,11 +462,9 @@ class Inspector:
 def check_scheduler(address: str, timeout_s: float = 10.0) -> None:
     """UsageError unless dask.distributed is installed and a scheduler answers at ``address``."""
     from ..errors import UsageError
+    from ..extras import require
 
-    try:
-        from distributed import Client
-    except ImportError:
-        raise UsageError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    Client = require("distributed", "cluster", "serve --scheduler").Client
     try:
         client = Client(address, timeout=f"{timeout_s}s")
     except Exception as exc:
