@@ -454,3 +454,18 @@ def test_serve_without_the_service_extra_names_it(monkeypatch, tmp_path):
     r = CliRunner().invoke(app, ["serve", "--data", str(tmp_path / "d")])
     assert r.exit_code == 2, r.output
     assert "install gripselect[service] for the workcell service" in r.stderr and "Traceback" not in r.output
+
+
+def test_serve_listens_without_nagle_delays():
+    # found by benchmarks/service.py: without TCP_NODELAY on the socket serve binds itself,
+    # every small answer waited ~40 ms for the client's delayed ACK
+    import socket
+
+    from gripselect.cli_service import _listen
+
+    sock = _listen("127.0.0.1", 0)
+    try:
+        assert sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY)
+        assert sock.getsockname()[0] == "127.0.0.1" and sock.getsockname()[1] > 0
+    finally:
+        sock.close()
