@@ -30,7 +30,9 @@ def _need_service():
 
 
 def _fail(message: str) -> None:
-    sys.stderr.write(f"error: {message}\n")
+    from .report.table import clean  # control characters escaped, as the other commands do
+
+    sys.stderr.write(f"error: {clean(message)}\n")
     raise typer.Exit(2)
 
 
