@@ -525,6 +525,11 @@ from .cli_task import register as _register_task  # noqa: E402  (gripselect task
 
 _register_task(app)
 
+# the workcell service (serve, db upgrade, token create): gripselect/cli_service.py
+from .cli_service import register as _register_service  # noqa: E402
+
+_register_service(app)
+
 
 def main() -> None:
     """Entry point of the ``gripselect`` script."""
