@@ -469,3 +469,47 @@ def test_serve_listens_without_nagle_delays():
         assert sock.getsockname()[0] == "127.0.0.1" and sock.getsockname()[1] > 0
     finally:
         sock.close()
+
+
+def _wait_task(svc, task_id: int, timeout: float = 180) -> dict:
+    def finished():
+        r = svc.client.get(f"/tasks/{task_id}", headers=svc.auth)
+        return r.json() if r.status_code == 200 else None
+
+    return wait_for(finished, timeout, what=f"task {task_id} to finish")
+
+
+def test_tasks_are_planned_like_the_cli_and_bad_words_store_nothing(svc, tmp_path):
+    up = _upload(svc, CUBE, number="CUBE-T")
+    assert up.status_code == 201, up.text
+    part = up.json()["id"]
+    command = "TRANSFER cube FROM table TO vise FOR deburring S2"
+    req = {"part": part, "command": command, "gripper": "cdws-gripper", "vise": "cdws-vise", "rest_on": "f4"}
+    first = svc.client.post("/tasks", json=req, headers=svc.auth)
+    assert first.status_code == 202, first.text
+    doc = _wait_task(svc, first.json()["id"])
+    assert doc["status"] == "done", doc["error"]
+    task = doc["task"]
+    assert task["schema"] == "gripselect.task/1" and task["steps"]
+    # the thesis' trial: clamp #1, grip #2, one grasp in and out
+    assert task["clamp"]["candidate"] == 1
+    # the same as `gripselect task --json` from the file's folder, timings aside
+    shutil.copy(CUBE, tmp_path / "cube.flat")
+    out = json.loads(cli("task", "cube.flat", command, "--gripper", "cdws-gripper", "--vise", "cdws-vise", "--rest-on",
+                         "f4", "--json", cwd=tmp_path).stdout)
+    strip = lambda d: json.loads(_mask_timings(json.dumps(d, sort_keys=True)))  # noqa: E731
+    assert strip(task) == strip(out)
+    again = svc.client.post("/tasks", json=req, headers=svc.auth)
+    assert again.status_code == 200 and again.json()["id"] == first.json()["id"]
+    # bad words and entities: 422, nothing stored
+    before = _stored(svc)
+    for bad, words in ((dict(command="TRANSFER cube FROM table TO kiln"), "unknown place 'kiln'"),
+                       (dict(command="TRANSFER cube FROM table TO vise FOR deburring e99"), "e99"),
+                       (dict(command="TRANSFER widget FROM table TO vise"), "unknown part 'widget'"),
+                       (dict(command=""), "command: expected a task"),
+                       (dict(regrasp="yes"), "regrasp: expected true or false"),
+                       (dict(vise_at=[1, "x"]), "vise_at: expected [x, y]")):
+        r = svc.client.post("/tasks", json={**req, **bad}, headers=svc.auth)
+        assert r.status_code == 422 and words in r.text, (bad, r.text)
+    assert svc.client.get("/tasks/999999", headers=svc.auth).status_code == 404
+    assert _stored(svc) == before

@@ -8,6 +8,7 @@ is stored; bad input gets a 4xx with ``{"detail": "<what and where>"}``.
 from __future__ import annotations
 
 import hashlib
+import math
 import json
 import secrets
 import time
@@ -42,6 +43,9 @@ MAX_SMALL = 1 << 20
 #: the options of POST /plans besides part, revision and cell
 PLAN_KEYS = {"part", "revision", "cell", "gripper", "vise", "rest_on", "expose", "scoring", "material", "density",
              "approach_step", "table_clearance", "geometry", "posing", "operation"}
+
+#: the fields of POST /tasks besides those of POST /plans
+TASK_KEYS = {"command", "regrasp", "vise_at"}
 
 CELL_KEYS = {"name", "gripper", "vise", "rest_on", "expose", "yaw_deg", "position_mm", "material", "density", "table"}
 
@@ -411,6 +415,22 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         return await run_in_threadpool(_plan_request, body)
 
     def _plan_request(body: dict):
+        rev, cell, settings, key = _prepare(body)
+        with Read() as session:  # the cached answer, without taking SQLite's write lock
+            job = jobs.find(session, kind="plan", cache_key=key)
+            if job is not None and job.status == "done":
+                return compact.response(job, 200)
+        with Session() as session:
+            job, _new = jobs.enqueue(session, kind="plan", revision_id=rev.id, cell_id=cell.id if cell else None,
+                                     request=body, settings=settings.to_dict(), cache_key=key,
+                                     max_attempts=config.max_attempts)
+            if job.status == "done":
+                return compact.response(job, 200)
+            return JSONResponse({"id": job.id, "status": job.status}, status_code=202)
+
+    def _prepare(body: dict):
+        """The part revision, cell, batch Settings and cache key of a plan request (the
+        CLI's checks: 404 / 422 on failure, nothing stored)."""
         from ..batch import Settings
 
         import dataclasses
@@ -487,17 +507,91 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         # the CLI's checks of names, numbers and device files (422 on failure), and the digest
         key = hashlib.sha256(json.dumps({"sha256": rev.sha256, "filename": rev.filename,
                                          "settings": _settings_digest(settings)}, sort_keys=True).encode()).hexdigest()
-        with Read() as session:  # the cached answer, without taking SQLite's write lock
-            job = jobs.find(session, kind="plan", cache_key=key)
+        return rev, cell, settings, key
+
+    @app.post("/tasks", tags=["tasks"])
+    async def post_task(request: Request, who=Depends(writer)):
+        """A task-level command for a part revision (``gripselect task``): ``{"part": id,
+        "command": "TRANSFER part FROM table TO vise FOR deburring e3", "regrasp": true,
+        "vise_at": [x, y]}`` plus the device and pose fields of ``POST /plans`` (or a
+        ``cell``).  202 ``{"id", "status"}``; 200 with the ``gripselect.task/1`` document
+        when it was planned before; 422 for an unknown word or entity (nothing stored)."""
+        from starlette.concurrency import run_in_threadpool
+
+        body = await _json_body(request)
+        return await run_in_threadpool(_task_request, body)
+
+    def _task_request(body: dict):
+        from ..errors import GripselectError
+        from ..taskspec import parse_task
+
+        rest = {k: v for k, v in body.items() if k not in TASK_KEYS}
+        command = body.get("command")
+        if not isinstance(command, str) or not command.strip():
+            raise HTTPProblem(422, f"command: expected a task like 'TRANSFER part FROM table TO vise FOR deburring "
+                                   f"e3', found {command!r}")
+        try:
+            spec = parse_task(command, where="command")
+        except GripselectError as exc:
+            raise HTTPProblem(422, str(exc)) from None
+        regrasp = body.get("regrasp", True)
+        if not isinstance(regrasp, bool):
+            raise HTTPProblem(422, f"regrasp: expected true or false, found {regrasp!r}")
+        vise_at = body.get("vise_at")
+        if vise_at is not None and (not isinstance(vise_at, list) or len(vise_at) != 2 or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in vise_at)):
+            raise HTTPProblem(422, f"vise_at: expected [x, y] in mm, found {vise_at!r}")
+        rev, cell, settings, key = _prepare(rest)
+        # the part word: what the reader knows (part, the file's stem, the name in the file), or
+        # the part's number or name in the service (then the worker says "part")
+        known = {"part", rev.filename.rsplit(".", 1)[0].lower(), str((rev.summary or {}).get("name") or "").strip().lower()}
+        with Read() as session:
+            row = session.get(PartRow, rev.part_id)
+            words = (known | {str(row.name or "").strip().lower(), str(row.number or "").strip().lower()}) - {""}
+        if spec.part.lower() not in words:
+            raise HTTPProblem(422, f"command: unknown part {spec.part!r}; expected one of: {', '.join(sorted(words))}")
+        names = [e for e in getattr(spec, "entities", ()) if not str(e).startswith("#")]
+        bad = [e for e in names if e not in set(rev.entities)]
+        if bad:
+            raise HTTPProblem(422, f"command: part {rev.filename} has no entity {', '.join(map(repr, bad))}")
+        task = {"command": command, "regrasp": regrasp, "vise_at": vise_at,
+                "part_word": spec.part if spec.part.lower() in known else "part"}
+        key = hashlib.sha256(json.dumps({"plan": key, "task": task}, sort_keys=True).encode()).hexdigest()
+        with Read() as session:
+            job = jobs.find(session, kind="task", cache_key=key)
             if job is not None and job.status == "done":
-                return compact.response(job, 200)
+                return _task_out(job)
         with Session() as session:
-            job, _new = jobs.enqueue(session, kind="plan", revision_id=rev.id, cell_id=cell.id if cell else None,
-                                     request=body, settings=settings.to_dict(), cache_key=key,
+            job, _new = jobs.enqueue(session, kind="task", revision_id=rev.id, cell_id=cell.id if cell else None,
+                                     request=body, settings={"plan": settings.to_dict(), "task": task}, cache_key=key,
                                      max_attempts=config.max_attempts)
             if job.status == "done":
-                return compact.response(job, 200)
+                return _task_out(job)
             return JSONResponse({"id": job.id, "status": job.status}, status_code=202)
+
+    def _task_out(job: Job, status: int = 200):
+        return JSONResponse({"id": job.id, "status": job.status, "error": job.error, "selection": job.selection,
+                             "task": json.loads(job.plan_json) if job.plan_json else None}, status_code=status)
+
+    @app.get("/tasks/{task_id}", tags=["tasks"])
+    def get_task(task_id: int, who=Depends(reader)):
+        """``{"id", "status", "task" (gripselect.task/1 or null), "error"}``."""
+        with Read() as session:
+            job = session.get(Job, task_id)
+            if job is None or job.kind != "task":
+                raise HTTPProblem(404, f"no task {task_id}")
+        if job.status in ("queued", "running"):
+            return _not_ready(job, what=f"task {job.id} is {job.status}")
+        return _task_out(job)
+
+    @app.get("/tasks", tags=["tasks"])
+    def list_tasks(status: str | None = None, limit: int = 100, who=Depends(reader)):
+        with Read() as session:
+            q = select(Job).where(Job.kind == "task")
+            if status is not None:
+                q = q.where(Job.status == status)
+            rows = session.scalars(q.order_by(Job.id.desc()).limit(max(1, min(limit, 1000)))).all()
+            return [_job_out(j, with_plan=False) for j in rows]
 
     @app.get("/plans", tags=["plans"])
     def list_plans(status: str | None = None, limit: int = 100, who=Depends(reader)):

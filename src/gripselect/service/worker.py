@@ -76,11 +76,53 @@ def plan_in_folder(store, blob: Path, filename: str, settings: dict):
     return result, dumps(plan_to_dict(result))
 
 
+def task_in_folder(store, blob: Path, filename: str, settings: dict) -> tuple[str, str]:
+    """(the gripselect.task/1 JSON text, the task's status) of a task job's settings
+    (``{"plan": batch Settings dict, "task": {"command", "regrasp", "vise_at"}}``), as
+    ``gripselect task`` makes it from the file's folder."""
+    import dataclasses
+
+    from ..batch import Settings
+    from ..limits import Limits
+    from ..poses import GraspOptions
+    from ..report.jsonout import dumps
+    from ..report.taskout import task_to_dict
+    from ..taskplan import task
+    from ..taskspec import parse_task
+
+    s = Settings.from_dict(settings["plan"])
+    t = settings["task"]
+    # the service checked the part word against the part's names; the reader knows only its own
+    spec = parse_task(t["command"], where="command")
+    if t.get("part_word") and t["part_word"] != spec.part:
+        spec = dataclasses.replace(spec, part=t["part_word"])
+    work = store.tmp_dir()
+    link = work / filename
+    os.symlink(blob, link)
+    here = os.getcwd()
+    os.chdir(work)
+    try:
+        result = task(filename, spec, gripper=s.gripper, vise=s.vise, setup=s.setup, rest_on=s.rest_on,
+                      scoring=s.scoring, units=s.units,
+                      grasp_options=GraspOptions(approach_step_deg=s.approach_step, table_clearance=s.table_clearance),
+                      material=s.material, density=s.density,
+                      limits=Limits.from_env().with_overrides(max_faces=s.max_faces, max_file_mb=s.max_file_mb),
+                      handover_clearance=s.handover_clearance, vise_at=t.get("vise_at"), regrasp=t.get("regrasp", True))
+    finally:
+        os.chdir(here)
+        link.unlink(missing_ok=True)
+        work.rmdir()
+    return dumps(task_to_dict(result)), result.status
+
+
 def run_job(store, job: dict) -> dict:
     """Do one job (a dict of the job's columns): {"status": done|failed, "plan_json", "selection", "error"}."""
     blob = Path(job["blob"])
     out_dir = store.plan_dir(job["cache_key"])
     try:
+        if job["kind"] == "task":
+            doc, status = task_in_folder(store, blob, job["filename"], job["settings"])
+            return {"status": "done", "plan_json": doc, "selection": status, "error": None}
         result, text = plan_in_folder(store, blob, job["filename"], job["settings"])
         if job["kind"] == "plan":
             from ..report.moveit import moveit_grasps
