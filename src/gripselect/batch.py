@@ -320,6 +320,20 @@ def _reasons(record: Mapping) -> tuple[str, ...]:
     return (str(why["code"]),) if why else ()
 
 
+def iter_records(lines):
+    """The records of a batch output's lines, in order: a record dict, or None for a line
+    that is not one (cut short by a crash, or another file's); blank lines are skipped."""
+    for line in lines:
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            yield None
+            continue
+        yield rec if isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA else None
+
+
 def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[tuple[str, str, str], _Known], int]:
     """The records already in ``output``: (path, sha256, settings) → what the summary
     needs, and the number of lines that are not records (e.g. a line cut short by a crash).
@@ -334,15 +348,8 @@ def load_done(output: str | Path, *, retry_failed: bool = False) -> tuple[dict[t
     if not p.exists():
         return done, 0
     with open(p, "r", encoding="utf-8", errors="replace") as fh:
-        for line in fh:
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except ValueError:
-                bad += 1
-                continue
-            if not isinstance(rec, dict) or rec.get("schema") != RECORD_SCHEMA:
+        for rec in iter_records(fh):
+            if rec is None:
                 bad += 1
                 continue
             key = (str(rec.get("path")), rec.get("sha256"), rec.get("settings"))

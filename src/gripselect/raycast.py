@@ -61,12 +61,8 @@ class RayCaster:
         if hit is None:
             import shapely
 
-            u, v = plane_basis(d)
-            pu = self.tris @ u  # (m, 3)
-            pv = self.tris @ v
-            pad = 1e-9 * self.scale
-            boxes = shapely.box(pu.min(axis=1) - pad, pv.min(axis=1) - pad, pu.max(axis=1) + pad, pv.max(axis=1) + pad)
-            hit = (u, v, shapely.STRtree(boxes))
+            u, v, lo_u, hi_u, lo_v, hi_v = self._boxes(d)
+            hit = (u, v, shapely.STRtree(shapely.box(lo_u, lo_v, hi_u, hi_v)))
             if len(self._index) > 64:
                 self._index.clear()
             self._index[key] = hit

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -244,23 +243,17 @@ def read_records(path: str | Path) -> tuple[list[dict], int]:
     """The records of a batch output, the last one per part path (a rerun's record
     replaces the earlier one), in the order first seen; and the count of lines that are
     not batch records.  Raises UsageError when the file is missing or holds no record."""
-    from .batch import RECORD_SCHEMA
 
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"{path}: no such batch output (a JSONL file written by `gripselect batch -o`)")
     records: dict[str, dict] = {}
     bad = 0
+    from .batch import iter_records
+
     with open(p, "r", encoding="utf-8", errors="replace") as fh:
-        for line in fh:
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except ValueError:
-                bad += 1
-                continue
-            if not isinstance(rec, dict) or rec.get("schema") != RECORD_SCHEMA:
+        for rec in iter_records(fh):
+            if rec is None:
                 bad += 1
                 continue
             records.pop(str(rec.get("path")), None)
