@@ -8,7 +8,9 @@ really collides instead:
 
 - the **patches**: a pad's contact patch and a jaw's contact patch must stay
   ``clearance`` apart on the part (default 5 mm), measured in 3-D between the patch
-  polygons (exactly when they lie in one plane, else on a 0.5 mm sampling);
+  polygons (exactly when they lie in one plane; else from each one's boundary, sampled
+  0.5 mm apart, to the other's exact polygon, less half a sample, with a test for
+  patches that cut through each other);
 - the **bodies**: the gripper's pads, fingers and palm must not intersect the vise's
   jaws, parallels or bed at the moment the vise closes (the gripper closed on the
   part), at release (the gripper open to its pre-grasp opening) and along the retreat
@@ -34,7 +36,7 @@ __all__ = ["HANDOVER_MODES", "HANDOVER_CLEARANCE", "Conflict", "conflict", "patc
 HANDOVER_MODES = ("geometry", "faces")
 #: default least distance (mm) between a pad's and a jaw's contact patches on the part
 HANDOVER_CLEARANCE = 5.0
-#: sampling step (mm) of the patch distance when the patches lie in different planes
+#: sampling step (mm) of the patch boundaries when the patches lie in different planes
 SAMPLE_MM = 0.5
 
 
