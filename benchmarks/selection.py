@@ -82,9 +82,15 @@ def _deciding(p) -> str:
     return codes.most_common(1)[0][0] if codes else "no_candidates"
 
 
-def _check_refusal(part, gripper) -> dict:
+#: refusals by a device's rating, not by physics: a grasp that holds in simulation is
+#: still rightly refused when the part is heavier than the gripper's rated payload
+RATINGS = {"overload"}
+
+
+def _check_refusal(part, gripper, real) -> dict:
     """The best grasp of the geometry alone, simulated with the real gripper at the real
-    density: held → the refusal was false."""
+    density: held → the refusal was false, unless the real plan refused that candidate
+    by a rating (its payload) only.  ``codes``: why the real plan refused it."""
     from gripselect import plan
     from gripselect.sim import analytic_force, plan_grasps, simulator
 
@@ -100,7 +106,10 @@ def _check_refusal(part, gripper) -> dict:
     needed = analytic_force(part, cand, pose, gripper, ALUMINIUM, free.placement.up, sim.settings.shake_accel)
     r = sim.run(pose.gripper2part, opening=pose.opening, pre_opening=pose.pre_opening, candidate=cid, pose=index,
                 force_needed=needed, faces=cand.faces)
-    return {"checked": True, "held": bool(r.held), "candidate": cid, "faces": list(cand.faces), "reason": r.reason}
+    codes = sorted(set(real.grips[cid - 1].codes)) if real.grips and cid <= len(real.grips) else []
+    rated = bool(codes) and set(codes) <= RATINGS
+    return {"checked": True, "held": bool(r.held), "false": bool(r.held) and not rated, "rated": bool(r.held) and rated,
+            "candidate": cid, "faces": list(cand.faces), "reason": r.reason, "codes": codes}
 
 
 def run_one(task: dict) -> dict:
@@ -120,7 +129,7 @@ def run_one(task: dict) -> dict:
         row.update(status=p.selection.status, deciding=_deciding(p), seconds=round(time.perf_counter() - t0, 3))
         if p.selection.status == "no_grip" and task.get("verify"):
             try:
-                row["refusal"] = _check_refusal(part, g)
+                row["refusal"] = _check_refusal(part, g, p)
             except Exception as exc:  # a simulator failure is reported, not fatal
                 row["refusal"] = {"checked": False, "error": f"{type(exc).__name__}: {exc}"[:200]}
     except GripselectError as exc:
@@ -194,13 +203,16 @@ def main(argv=None) -> int:
         t.add_row(st, str(why), str(n))
     console.print(t)
     checked = [r for r in counted if r.get("refusal", {}).get("checked")]
-    false = [r for r in checked if r["refusal"]["held"]]
-    t = Table(title=f"refusals checked in MuJoCo: {len(checked)}; false refusals (the relaxed best grasp held): {len(false)}")
-    for col in ("part", "gripper", "vise", "deciding", "held grasp"):
+    false = [r for r in checked if r["refusal"].get("false")]
+    rated = [r for r in checked if r["refusal"].get("rated")]
+    t = Table(title=f"refusals checked in MuJoCo: {len(checked)}; false refusals (the relaxed best grasp held): "
+                    f"{len(false)}; held but over the gripper's rated payload (a right refusal): {len(rated)}")
+    for col in ("part", "gripper", "vise", "held grasp", "refused in the real plan by"):
         t.add_column(col)
     for r in false:
-        t.add_row(r["part"], r["gripper"], r["vise"], str(r.get("deciding")),
-                  f"#{r['refusal'].get('candidate')} {'/'.join(r['refusal'].get('faces', []))}")
+        t.add_row(r["part"], r["gripper"], r["vise"],
+                  f"#{r['refusal'].get('candidate')} {'/'.join(r['refusal'].get('faces', []))}",
+                  ", ".join(r["refusal"].get("codes") or ["(not refused)"]))
     console.print(t)
     goals = [
         ("no false refusal", len(false), len(false) == 0),
@@ -217,7 +229,8 @@ def main(argv=None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"schema": "gripselect.selection-bench/1", "summary": summary, "rows": rows,
-                                         "false_refusals": false, "seconds": wall}, indent=1, default=str) + "\n")
+                                         "false_refusals": false, "rated_refusals": rated, "seconds": wall},
+                                        indent=1, default=str) + "\n")
         print(f"wrote {args.json}")
     return 0
 
