@@ -648,8 +648,7 @@ def html_report(plan, verification: Sequence | None = None) -> str:
     """
     from ..extras import require
 
-    get_plotlyjs = require("plotly.offline", "report", "the HTML report").get_plotlyjs
-
+    require("plotly.offline", "report", "the HTML report")
     from .. import __version__
     from .jsonout import plan_to_dict
 
@@ -664,22 +663,8 @@ def html_report(plan, verification: Sequence | None = None) -> str:
     notes_html = "".join(f"<li>{_esc(n)}</li>" for n in notes)
     grasp_title = "On the table (world frame, table top z = 0)" if plan.placement is not None else \
         "The part (part frame: its pose on the table is not known)"
-    plotly_js = get_plotlyjs()
-    if "</script" in plotly_js.lower():  # pragma: no cover - never in a released bundle
-        plotly_js = plotly_js.replace("</script", "<\\/script").replace("</SCRIPT", "<\\/SCRIPT")
-    title = f"gripselect: {plan.part.name}"
-    csp = ("default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
-           "img-src data: blob:; font-src data:; connect-src 'none'; base-uri 'none'; form-action 'none'")
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta http-equiv="Content-Security-Policy" content="{csp}">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta name="generator" content="gripselect {_esc(__version__)}">
-<title>{_esc(title)}</title>
-<style>{_asset("report.css")}</style>
-</head>
+    plotly_js = inline_plotly()
+    return f"""{page_head(f"gripselect: {plan.part.name}", _asset("report.css"))}
 <body>
 <header>
 <h1>gripselect: <span class="part-name">{_esc(plan.part.name)}</span></h1>
@@ -1020,6 +1005,40 @@ def _draw_view(ax, scene: dict, cam: dict, d: np.ndarray) -> None:
     for k, axis in enumerate((ax.xaxis, ax.yaxis, ax.zaxis)):  # round ticks, fewer on a short axis: never crammed
         axis.set_major_locator(MaxNLocator(nbins=max(1, int(round(4 * span[k] / span.max()))), steps=[1, 2, 2.5, 5, 10]))
     ax.tick_params(labelsize=7)
+
+
+#: the report pages' content security policy: the page loads nothing from anywhere
+PAGE_CSP = ("default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
+            "img-src data: blob:; font-src data:; connect-src 'none'; base-uri 'none'; form-action 'none'")
+
+
+def page_head(title: str, css: str) -> str:
+    """The start of a self-contained report page, through ``</head>``: the charset, the
+    CSP, the viewport, the generator, the title (escaped) and the CSS."""
+    from .. import __version__
+
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy" content="{PAGE_CSP}">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="generator" content="gripselect {_esc(__version__)}">
+<title>{_esc(title)}</title>
+<style>{css}</style>
+</head>"""
+
+
+def inline_plotly() -> str:
+    """plotly.js to inline in a ``<script>``: a ``</script`` in it (any case) escaped."""
+    import re
+
+    from ..extras import require
+
+    js = require("plotly.offline", "report", "the HTML report").get_plotlyjs()
+    if "</script" in js.lower():  # pragma: no cover - never in a released bundle
+        js = re.sub(r"</(script)", r"<\\/\1", js, flags=re.IGNORECASE)
+    return js
 
 
 def write_png(plan, path, *, size: tuple[int, int] = (1600, 760), dpi: int = 100) -> Path:

@@ -151,9 +151,8 @@ tr.gs-step-row.on { background: #fde8db; }
 
 def task_html(t) -> str:
     """The task report as one self-contained HTML document."""
-    from plotly.offline import get_plotlyjs
-
     from .. import __version__
+    from .html import inline_plotly, page_head
     from .taskout import task_to_dict
 
     view = task_view(t)
@@ -173,22 +172,11 @@ def task_html(t) -> str:
                     f'<td>{grasp}</td><td>{_esc(s.text)}</td><td>{checks}</td></tr>')
     failures = "".join(f"<li>{_esc(st)}: {_esc(c)}: {_esc(m)}</li>" for st, c, m in t.failures)
     notes = "".join(f"<li>{_esc(n)}</li>" for n in t.notes)
-    plotly_js = get_plotlyjs().replace("</script", "<\\/script")
-    csp = ("default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
-           "img-src data: blob:; font-src data:; connect-src 'none'; base-uri 'none'; form-action 'none'")
+    plotly_js = inline_plotly()
     clamp = (f"c.c. #{t.clamp.candidate} standing on {', '.join(t.clamp_pose.support)}" if t.clamp is not None else "–")
     grasps = ", ".join(f"#{g.candidate} ({t.grasp_roles[i]})" for i, g in enumerate(t.grasps)) or "–"
     n = max(0, len(t.steps) - 1)
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta http-equiv="Content-Security-Policy" content="{csp}">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta name="generator" content="gripselect {_esc(__version__)}">
-<title>gripselect task: {_esc(t.part.name.strip())}</title>
-<style>{_CSS}</style>
-</head>
+    return f"""{page_head(f"gripselect task: {t.part.name.strip()}", _CSS)}
 <body>
 <header>
 <h1>gripselect task: {_esc(t.spec.text)}</h1>
