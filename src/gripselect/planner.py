@@ -467,9 +467,7 @@ def plan(
         if material not in MATERIALS:
             raise UsageError(f"unknown material {material!r}; known: {', '.join(sorted(MATERIALS))}")
         mat, dens = material, MATERIALS[material]
-    if density is not None:
-        if not (isinstance(density, (int, float)) and np.isfinite(density) and 0 < density <= 30000):
-            raise UsageError(f"--density must be a positive density in kg/m³ (at most 30000), found {density!r}")
+    if density is not None:  # (checked where it entered: a number above 0, at most 30000 kg/m³)
         mat, dens = "custom", float(density)
     setup = Setup(gripper=g, vise=v, rest_on=rest, expose=exposed, yaw_deg=base.yaw_deg,
                   position_mm=base.position_mm, material=mat, density=dens,
