@@ -475,7 +475,7 @@ def _grasp_task(spec, part, base_plan, faces, tol, options, notes) -> TaskPlan:
                                                  f"({_failure_summary(base.grips)})"))
         else:
             uniq = list(dict.fromkeys(refused))
-            failures.append(("grasp", "operation", f"every practical grip fails the operation's needs: "
+            failures.append(("grasp", "operation", "every practical grip fails the operation's needs: "
                                                    + "; ".join(uniq[:6])))
         return TaskPlan(spec=spec, part=part, setup=base.setup, base=base, status="no_sequence", faces=faces,
                         failures=tuple(failures), notes=tuple(notes) + base.notes,
