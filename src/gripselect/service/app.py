@@ -711,11 +711,7 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
     async def read_multipart_or_urlencoded(request: Request) -> dict:
         from urllib.parse import parse_qs
 
-        body = b""
-        async for chunk in request.stream():
-            body += chunk
-            if len(body) > MAX_SMALL:
-                raise HTTPProblem(413, "the form is too large")
+        body = await _small_body(request, "the form is too large")
         return {k: v[0] for k, v in parse_qs(body.decode("utf-8", "replace")).items()}
 
     @app.post("/ui/upload", include_in_schema=False)
@@ -752,12 +748,18 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
 # -- helpers -------------------------------------------------------------------------------------
 
 
-async def _json_body(request: Request) -> dict:
+async def _small_body(request: Request, too_large: str) -> bytes:
+    """A request's body, read as it streams in: 413 ``too_large`` past MAX_SMALL bytes."""
     body = b""
     async for chunk in request.stream():
         body += chunk
         if len(body) > MAX_SMALL:
-            raise HTTPProblem(413, f"the JSON body is larger than {MAX_SMALL} bytes")
+            raise HTTPProblem(413, too_large)
+    return body
+
+
+async def _json_body(request: Request) -> dict:
+    body = await _small_body(request, f"the JSON body is larger than {MAX_SMALL} bytes")
     try:
         doc = json.loads(body or b"null")
     except ValueError as exc:
