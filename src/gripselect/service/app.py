@@ -11,7 +11,6 @@ import hashlib
 import math
 import json
 import secrets
-import time
 import threading
 from collections import OrderedDict
 from contextlib import asynccontextmanager
@@ -32,7 +31,7 @@ from . import jobs
 from .config import PASS_KEYS, ServiceConfig
 from .db import (CellRow, DeviceRow, Job, PartRow, Revision, Token, check_migrated, is_sqlite, make_engine,
                  sessionmaker_for)
-from .store import Store, safe_filename
+from .store import Store
 from .upload import HTTPProblem, read_multipart
 
 __all__ = ["create_app", "create_token", "list_tokens", "revoke_tokens", "hash_token", "new_token"]
@@ -679,7 +678,6 @@ def create_app(config: ServiceConfig, *, start_workers: bool = True) -> FastAPI:
         return templates.TemplateResponse(request, "login.html", {"error": None})
 
     def _page(error: str | None, signed_in: bool = True) -> dict:
-        from ..batch import _device_data
         from ..devices import builtin_devices, load_device
 
         with Read() as session:
