@@ -9,7 +9,9 @@ child process and turn what can go wrong there into an exception here:
   once a first stage has finished (a parser has returned): the parent gives that stage
   ``stage_s`` seconds and the whole call ``deadline_s``.  A child that overruns either
   is killed (SIGKILL): :class:`ChildLate`.  A child that dies of a signal:
-  :class:`ChildCrashed`; one that leaves no result: :class:`ChildFailed`.
+  :class:`ChildCrashed`; one that leaves no result: :class:`ChildFailed`.  What the
+  child learnt before it died (:func:`note`) comes back on the exception's ``notes``,
+  so that the parent's message can say more than "it crashed".
 - :func:`run_in_interpreter` does the same in a fresh interpreter (where there is no
   fork), calling ``module:function`` with keyword arguments.
 - :func:`kill_group`, :func:`signal_name` and :func:`die_with_parent` are the pieces
@@ -40,6 +42,7 @@ __all__ = [
     "die_with_parent",
     "in_fork",
     "kill_group",
+    "note",
     "run_forked",
     "run_in_interpreter",
     "signal_name",
@@ -50,11 +53,16 @@ __all__ = [
 _IN_FORK = False
 #: in that child: the pipe to write to once the first stage is done (see stage_done)
 _STAGE_FD = -1
+#: in that child: the file its notes are appended to (see note)
+_NOTES_FD = -1
 
 
 class IsolationError(Exception):
     """Something went wrong in the child process (base class; not a GripselectError: the
-    caller says what it means for its input)."""
+    caller says what it means for its input).  ``notes``: what the child told the parent
+    with :func:`note` before it went wrong (run_forked only; else empty)."""
+
+    notes: tuple[str, ...] = ()
 
 
 class ChildCrashed(IsolationError):
@@ -143,6 +151,26 @@ def stage_done() -> None:
         _STAGE_FD = -1
 
 
+def note(text: str) -> None:
+    """In a child of :func:`run_forked`: leave a line of text for the parent, kept even if
+    the child then crashes or is killed (written straight to a file, unbuffered).  The
+    parent finds the lines on the exception's ``notes``.  Elsewhere: nothing."""
+    if _NOTES_FD >= 0:
+        try:
+            os.write(_NOTES_FD, text.replace("\n", " ").encode("utf-8", "replace") + b"\n")
+        except OSError:
+            pass
+
+
+def _read_notes(path: str) -> tuple[str, ...]:
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(1 << 20)
+    except OSError:
+        return ()
+    return tuple(ln for ln in data.decode("utf-8", "replace").splitlines() if ln)
+
+
 def run_forked(fn: Callable[[], Any], *, deadline_s: float, stage_s: float | None = None) -> Any:
     """``fn()`` run in a forked child; its return value, pickled back.
 
@@ -154,20 +182,21 @@ def run_forked(fn: Callable[[], Any], *, deadline_s: float, stage_s: float | Non
     :class:`ChildLate`, :class:`ChildCrashed` or :class:`ChildFailed`.
     """
     import pickle
-    import select
 
     fd, tmp = tempfile.mkstemp(prefix="gripselect-child-", suffix=".pickle")
     os.close(fd)
+    notes_fd, notes = tempfile.mkstemp(prefix="gripselect-child-", suffix=".notes")
     stage_r, stage_w = os.pipe()
     try:
         pid = os.fork()
         if pid == 0:  # the child: run, write the result, leave without any Python clean-up
             code = 0
             try:
-                global _IN_FORK, _STAGE_FD
+                global _IN_FORK, _STAGE_FD, _NOTES_FD
                 _IN_FORK = True
                 os.close(stage_r)
                 _STAGE_FD = stage_w
+                _NOTES_FD = notes_fd
                 import faulthandler
 
                 faulthandler.disable()  # a crash here is expected and reported by the parent
@@ -186,40 +215,60 @@ def run_forked(fn: Callable[[], Any], *, deadline_s: float, stage_s: float | Non
                 os._exit(code)
         os.close(stage_w)
         stage_w = -1
-        start = time.monotonic()
-        staged = stage_s is None
-        while True:
-            done, status = os.waitpid(pid, os.WNOHANG)
-            if done:
-                break
-            now = time.monotonic()
-            if not staged and select.select([stage_r], [], [], 0)[0]:
-                staged = bool(os.read(stage_r, 1))
-            late = None
-            if not staged and now - start > stage_s:
-                late = ChildLate(True, stage_s)
-            elif now - start > deadline_s:
-                late = ChildLate(False, deadline_s)
-            if late is not None:
+        try:
+            return _wait_forked(pid, tmp, deadline_s=deadline_s, stage_s=stage_s, stage_r=stage_r)
+        except IsolationError as exc:
+            exc.notes = _read_notes(notes)
+            raise
+        except BaseException:  # Ctrl-C while waiting: the child must not outlive the call
+            try:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
-                raise late
-            time.sleep(0.002)
-        if os.WIFSIGNALED(status):
-            raise ChildCrashed(signal_name(-os.WTERMSIG(status)))
-        try:
-            with open(tmp, "rb") as fh:
-                kind, payload = pickle.load(fh)
-        except (OSError, EOFError, pickle.UnpicklingError):
-            raise ChildFailed(f"exit {os.WEXITSTATUS(status)}, no result") from None
+            except (ProcessLookupError, ChildProcessError):
+                pass
+            raise
     finally:
-        for fd_ in (stage_r, stage_w):
+        for fd_ in (stage_r, stage_w, notes_fd):
             if fd_ >= 0:
                 os.close(fd_)
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        for path in (tmp, notes):
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
+
+
+def _wait_forked(pid: int, tmp: str, *, deadline_s: float, stage_s: float | None, stage_r: int) -> Any:
+    """run_forked's parent side: wait for the child within the deadlines, load its result."""
+    import pickle
+    import select
+
+    start = time.monotonic()
+    staged = stage_s is None
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        now = time.monotonic()
+        if not staged and select.select([stage_r], [], [], 0)[0]:
+            staged = bool(os.read(stage_r, 1))
+        late = None
+        if not staged and now - start > stage_s:
+            late = ChildLate(True, stage_s)
+        elif now - start > deadline_s:
+            late = ChildLate(False, deadline_s)
+        if late is not None:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            raise late
+        time.sleep(0.002)
+    if os.WIFSIGNALED(status):
+        raise ChildCrashed(signal_name(-os.WTERMSIG(status)))
+    try:
+        with open(tmp, "rb") as fh:
+            kind, payload = pickle.load(fh)
+    except (OSError, EOFError, pickle.UnpicklingError):
+        raise ChildFailed(f"exit {os.WEXITSTATUS(status)}, no result") from None
     if kind == "raised":
         raise ChildFailed(payload)
     return payload

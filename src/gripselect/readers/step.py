@@ -12,17 +12,22 @@
      a BREP keyword), which catches truncated and garbled files before OCCT sees them;
    - a STEP file whose ``ReadFile`` fails is never transferred (``TransferRoots`` after
      a failed ``ReadFile`` crashes the process);
-   - a STEP (or IGES) file whose ``ReadFile`` succeeds but reports errors (syntax
-     errors, unresolved references: a damaged file), or whose parsed model fails OCCT's
-     check on a geometric or topological entity (a reference to an entity of the wrong
-     type, which ``ReadFile`` does not report), is read entirely in a forked child
-     (:mod:`gripselect.isolation`; where there is no fork: a fresh interpreter, ≈ 2 s
-     more), because
-     ``TransferRoots`` can crash on it; a crash or a parser that never returns there is
-     a ReadError here (damaged files only);
-   - IGES and BREP files are read entirely in a forked child, whose Part comes back
-     pickled (their parsers build damaged shapes from damaged bytes without any
-     warning, and BRepCheck, ShapeFix or the mesher then crash or hang on them).
+   - a STEP file is first scanned as text (:func:`_early_scan`): its faces counted in
+     the entity table against ``max_faces`` and its length units checked, before OCCT's
+     transfer (which alone takes minutes on some hostile files);
+   - every file is then read entirely in a forked child (:mod:`gripselect.isolation`),
+     whose Part comes back pickled, under a parse deadline and a whole-read deadline:
+     IGES and BREP parsers build damaged shapes from damaged bytes without any warning
+     (and BRepCheck, ShapeFix or the mesher then crash or hang on them),
+     ``TransferRoots`` can crash on a STEP file whose ``ReadFile`` reported errors or
+     take minutes on a valid one, and OCCT's STEP parser has looped forever in a
+     process that had parsed damaged files before.  A crash or a deadline there is a
+     ReadError here, naming the errors the parser reported if it did;
+   - where there is no fork, a file is read in this process unless its ``ReadFile``
+     reports errors (syntax errors, unresolved references) or its parsed model fails
+     OCCT's check on a geometric or topological entity (a reference to an entity of
+     the wrong type, which ``ReadFile`` does not report): such a file is read in a
+     fresh interpreter (≈ 2 s more).
 
    OCCT exceptions become ReadErrors.  OCCT's console messages are captured (never
    printed on stdout, where they would mix with gripselect's JSON) and quoted in the
@@ -227,6 +232,8 @@ _RECOGNISABLE = ("bspline", "bezier", "revolution", "extrusion", "offset")
 
 #: set in the child process that reads a file in isolation (see _in_child)
 _IN_CHILD = False
+#: in that child: the errors OCCT's parser found in the file (see _suspect)
+_CHILD_SUSPECT: list[str] = []
 #: seconds OCCT's IGES or BREP parser may take in the forked child, plus this many per MiB
 #: of file: it loops forever on some damaged files (a BREP vertex missing a line)
 PARSE_TIMEOUT_S = 10.0
@@ -338,10 +345,12 @@ def read_cad(
         want_unit = _unit_name(units)
         if want_unit is None:
             raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_MM)}", path=src)
-    if fmt in ("iges", "brep") and not _IN_CHILD and hasattr(os, "fork"):
+    if not _IN_CHILD and hasattr(os, "fork"):
+        if fmt == "step":
+            _early_scan(p, src, max_faces)
         sniff_cad(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
         return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
-    if fmt == "step":
+    if fmt == "step" and not _IN_CHILD:
         _early_scan(p, src, max_faces)
     t0 = time.perf_counter()
     try:
@@ -501,8 +510,13 @@ def _child_read(path: str, fmt: str, units, solid, tolerances, max_faces) -> tup
     ("limit", message) — plain data, since not every exception pickles."""
     global _IN_CHILD
     _IN_CHILD = True
+    _CHILD_SUSPECT.clear()
     try:
-        return ("part", read_cad(path, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces))
+        part = read_cad(path, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
+        if _CHILD_SUSPECT:
+            part = replace(part, warnings=(*part.warnings, "read in a separate process because OCCT found errors "
+                                                             "in the file (its transfer can crash on such files)"))
+        return ("part", part)
     except ReadError as exc:
         return ("error", (exc.reason, exc.path, exc.line))
     except LimitError as exc:
@@ -512,30 +526,41 @@ def _child_read(path: str, fmt: str, units, solid, tolerances, max_faces) -> tup
 def _in_child(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: list[str] | None = None) -> Part:
     """Read the file entirely in a child process and return its Part.
 
-    Used for IGES and BREP files, and for a STEP file OCCT found errors in (``suspect``
-    holds them).  OCCT's IGES and BREP parsers build damaged shapes without a word of
-    warning (a curve of an unknown type, an edge without its geometry) and the next
-    OCCT call that walks them (BRepCheck, ShapeFix, the mesher) crashes (SIGSEGV) or
-    hangs; nothing tells such a file apart beforehand.  ``TransferRoots`` can crash on
-    a STEP file whose ``ReadFile`` reported errors; its parser has also been seen to
-    loop forever in a fresh interpreter on a file it had just parsed in this one.
+    Every CAD file is read this way where there is a fork; elsewhere, a STEP or IGES
+    file OCCT's parser found errors in (``suspect`` holds them).  OCCT's IGES and BREP
+    parsers build damaged shapes without a word of warning (a curve of an unknown type,
+    an edge without its geometry) and the next OCCT call that walks them (BRepCheck,
+    ShapeFix, the mesher) crashes (SIGSEGV) or hangs; nothing tells such a file apart
+    beforehand.  ``TransferRoots`` can crash on a STEP file whose ``ReadFile`` reported
+    errors, takes minutes on some valid ones (5,006 faces sharing one bound), and the
+    STEP parser has been seen to loop forever in a process that had parsed other
+    (damaged) files before: a fork of a process that never parses starts clean.
 
     So the read runs in a fork (:func:`gripselect.isolation.run_forked`; where there is
     no fork, a fresh interpreter, ≈ 2 s more) and its Part or ReadError comes back; a
     crash or a hang there becomes a ReadError here: the parser must return within
     PARSE_TIMEOUT_S (+ PARSE_TIMEOUT_S_PER_MB per MiB), the whole read within
-    FORKED_TIMEOUT_S (ISOLATED_TIMEOUT_S in a fresh interpreter).  The forked child
-    meshes on one thread (OCCT's thread pool does not survive a fork).
+    FORKED_TIMEOUT_S (ISOLATED_TIMEOUT_S in a fresh interpreter).  The child notes the
+    errors its parser found (:func:`_suspect`), so that a crash after them is reported
+    with them.  The forked child meshes on one thread (OCCT's thread pool does not
+    survive a fork).
     """
     from .. import isolation
 
     src = str(p)
-    reason = "; ".join((suspect or [])[:3])
-    corrupted = f"the file is corrupted: OCCT found errors in it (OCCT: {reason}) and " if suspect else ""
     args = dict(path=src, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     forked = hasattr(os, "fork")
+
+    def corrupted(exc: isolation.IsolationError) -> str:
+        found = list(suspect or []) + [n.partition("\t")[2] for n in exc.notes if n.startswith("occt-error\t")]
+        if not found:
+            return ""
+        return f"the file is corrupted: OCCT found errors in it (OCCT: {'; '.join(list(dict.fromkeys(found))[:3])}) and "
+
     try:
         if forked:
+            if fmt == "step":
+                from . import stepmeta  # noqa: F401  (imported here, not in each child)
             parse_s = PARSE_TIMEOUT_S + PARSE_TIMEOUT_S_PER_MB * p.stat().st_size / 2**20
             kind, payload = isolation.run_forked(lambda: _child_read(**args), deadline_s=FORKED_TIMEOUT_S, stage_s=parse_s)
         else:
@@ -544,16 +569,16 @@ def _in_child(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: lis
     except isolation.ChildLate as late:
         what = (f"OCCT's parser did not finish in {late.seconds:.3g} s (it loops forever on some damaged files)"
                 if late.stage else f"OCCT did not finish reading the file in {late.seconds:g} s")
-        raise ReadError(f"{corrupted}{what}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=src) from None
+        raise ReadError(f"{corrupted(late)}{what}; is the file damaged? expected {_FORMAT_LABEL[fmt]}", path=src) from None
     except isolation.ChildCrashed as crash:
-        if suspect:
-            raise ReadError(f"{corrupted}crashed ({crash.how}) while reading it; expected a valid file", path=src) from None
+        if why := corrupted(crash):
+            raise ReadError(f"{why}crashed ({crash.how}) while reading it; expected a valid file", path=src) from None
         raise ReadError(f"OCCT crashed ({crash.how}) reading the file: it is damaged; expected {_FORMAT_LABEL[fmt]}",
                         path=src) from None
     except isolation.ChildFailed as failed:
         if failed.detail.startswith(("exit", "no result")):
-            if suspect:
-                raise ReadError(f"{corrupted}failed ({failed.detail}) while reading it; expected a valid file",
+            if why := corrupted(failed):
+                raise ReadError(f"{why}failed ({failed.detail}) while reading it; expected a valid file",
                                 path=src) from None
             raise ReadError(f"reading the file failed in a child process ({failed.detail}); "
                             f"expected {_FORMAT_LABEL[fmt]}", path=src) from None
@@ -564,11 +589,6 @@ def _in_child(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: lis
     if kind == "limit":
         raise LimitError(payload)
     _freeze(payload)
-    if suspect:
-        warnings = list(payload.warnings) + [
-            "read in a separate process because OCCT found errors in the file (its transfer can crash on such files)"
-        ]
-        return replace(payload, warnings=tuple(warnings))
     return payload
 
 
@@ -694,9 +714,7 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
         if status != IFSelect_RetDone:
             hint = " — is the file truncated?" if any("end of file" in m for m in msgs) else ""
             raise ReadError(f"cannot parse the STEP file{_occt_reason(msgs)}{hint}", path=src)
-        suspect = _occt_errors(msgs) + _model_fails(reader)
-        if suspect and not _IN_CHILD:
-            raise _NeedsIsolation(suspect)
+        _suspect(_occt_errors(msgs) + _model_fails(reader))
         occt += msgs
         names, angles, solids = _AsciiSequence(), _AsciiSequence(), _AsciiSequence()
         reader.FileUnits(names, angles, solids)
@@ -729,8 +747,7 @@ def _load(p: Path, fmt: str, src: str) -> tuple[TopoDS_Shape, str | None, list[s
         _parsed()
         if status != IFSelect_RetDone:
             raise ReadError(f"cannot parse the IGES file{_occt_reason(msgs)}", path=src)
-        if _occt_errors(msgs) and not _IN_CHILD:
-            raise _NeedsIsolation(_occt_errors(msgs))
+        _suspect(_occt_errors(msgs))
         occt += msgs
         gs = reader.IGESModel().GlobalSection()
         unit_name = gs.UnitName().ToCString() if gs.UnitName() is not None else ""
@@ -776,6 +793,21 @@ def _model_fails(reader) -> list[str]:
                 out.append(f"entity {number} ({kind}): {check.CFail(1, True)}")
         checks.Next()
     return out
+
+
+def _suspect(errors: list[str]) -> None:
+    """The errors OCCT's parser found: OCCT's transfer may crash on such a file.  In the
+    child that reads it, note them for the parent (which names them if the child dies)
+    and for the Part's warnings; elsewhere raise _NeedsIsolation, to read it in one."""
+    if not errors:
+        return
+    if not _IN_CHILD:
+        raise _NeedsIsolation(errors)
+    from ..isolation import note
+
+    _CHILD_SUSPECT.extend(errors)
+    for e in errors[:3]:
+        note(f"occt-error\t{e}")
 
 
 def _parsed() -> None:
