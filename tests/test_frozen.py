@@ -20,14 +20,15 @@ CDWS = ("cdws-gripper", "cdws-vise")
 
 # (file, devices, status, rests on, grip faces, clamp faces, grip score, clamp score, why changed)
 FROZEN = [
-    ("io1-ug-214.stp", TWO, "no_handover", ("f4",), None, ("f5", "f5"), None, 36.862713449944806,
+    ("io1-ug-214.stp", TWO, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 80.54536399049395, 36.862713449944806,
      "was no_grip resting on its rim and hub (p 0.382, margin 0.01): --rest-on auto now lays the flange flat on f4 "
-     "(p 0.361, margin 3.46; issue 13.5); the 2F-85 then grips it on its own, but no grasp hands it over into the "
-     "4.5 in vise: no_handover with the pick grasps (13.4)"),
-    ("io1-ug-214.stp", CDWS, "ok", ("f4",), ("f11", "f11"), ("f5", "f5"), 64.18814227302471, 52.11957757248848,
-     "was no_grip on its rim; flat on f4 (13.5) the grip across the hub's cylinder f11 is practical and hands over, "
-     "its patches apart from the jaws' (13.1); the four best clamps, across the hub f11 (55.8), leave no room for "
-     "a grasp that hands over, so the selector takes the next, across f5 (52.1)"),
+     "(p 0.361, margin 3.46; issue 13.5).  The grasp across the hub f7 put its pad on the 4 mm rim and hit it; the "
+     "pad now slides 5.5 mm sideways off the rim (13.2, the judge's io1 case), and that grasp hands over into the "
+     "4.5 in vise (it was no_handover before the slide)"),
+    ("io1-ug-214.stp", CDWS, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 75.80431976165849, 52.11957757248848,
+     "was no_grip on its rim; flat on f4 (13.5).  Across the hub f7 the pad hit the rim at every 15° approach; it "
+     "now backs off 4.8 mm (13.2) and the 5° refinement finds approaches the 15° step missed, so the grasp across "
+     "f7 (75.8) beats the one across the cylinder f11 (64.2) chosen before; the clamp across f5 is unchanged"),
     ("nist_ftc_11_asme1_rb.stp", TWO, "no_clamp", ("f2",), None, None, None, None,
      "unchanged status; it now rests flat on f2 (13.5), not on a hull facet"),
     ("isolated-heuristics-test.stp", TWO, "no_grip", ("f3",), None, ("f3", "f5"), None, 99.9923718883393, None),
@@ -36,8 +37,10 @@ FROZEN = [
     ("cyl_w_rect_hole.stl", TWO, "ok", (), ("r1", "r1"), ("r1", "r1"), 90.10508301099192, 65.15310586176726,
      "was no_grip: grip and clamp on the one cylindrical side r1 shared a face (the thesis' rule); by geometry the "
      "pads and the jaws are apart on it (13.1, the round-shaft case)"),
-    ("0041_isolated_blends_test_09_colored.stp", CDWS, "ok", ("f80",), ("f22", "f31"), ("f79", "f80"),
-     43.60897020317065, 98.7008863826136, None),
+    ("0041_isolated_blends_test_09_colored.stp", CDWS, "ok", ("f80",), ("f23", "f31"), ("f79", "f80"),
+     55.851850450994334, 98.7008863826136,
+     "was f22 & f31 (43.6): f22 and f23 are coplanar faces of one plane; a pad across both now counts both as one "
+     "contact (13.2), so the grasp on f23 carries a 19.8 mm wide contact (0.52 of the pad) and scores 55.9"),
     ("face_recognition_sample_part.stp", TWO, "no_grip", ("f6",), None, ("f1", "f6"), None, 95.75399571421784, None),
     ("ANC101.stp", TWO, "no_grip", ("f8",), None, ("f6", "f8"), None, 99.48982205940547, None),
     ("0-1-3-10-10-23.step", TWO, "no_handover", ("f14",), None, ("f2", "f5"), None, 45.62700408849431,

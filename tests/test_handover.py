@@ -146,10 +146,11 @@ def test_min_contact_width_option_and_pressure_limit():
 
 
 def test_pads_clear_of_the_jaws_patches_by_the_handover_clearance():
-    # 16 x 28 x 12 standing 8 mm above the test vise's jaws: a grasp above them has its
+    # 16 x 28 x 11 standing 7 mm above the test vise's jaws: a grasp above them has its
     # pads within 5 mm of the jaws' patches (no_handover, with the measured reason), but
-    # passes with a 2 mm clearance (a setup option, task.handover_clearance)
-    part = part_of(box(16, 28, 12))
+    # passes with a 2 mm clearance (a setup option, task.handover_clearance).  (At 12 mm
+    # tall an approach tilted 20°, found by the 5° refinement, keeps the pads 5.4 mm off.)
+    part = part_of(box(16, 28, 11))
     p = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", suggest=False)
     assert p.selection.status == "no_handover"
     assert any("no hand-over" in r for r in p.selection.reasons)
@@ -208,25 +209,39 @@ def test_stable_poses_have_margins_and_names(tmp_path):
 
 @pytest.mark.corpus
 @pytest.mark.slow
-def test_flange_rests_flat_and_hand_over_failure_is_honest(tmp_path):
+def test_flange_rests_flat_and_is_handed_over():
+    # the issue's case: io1 with the 2F-85 and the 6 in vise was refused ("every grip
+    # interferes with clamp #5"); flat on f4 the pad slides 5.5 mm sideways off the
+    # hub's rim (13.2) and the grasp across the hub hands over
     src = PARTS / "io1-ug-214.stp"
     if not src.exists():
         pytest.skip(f"{src} is missing (../shared/parts)")
     from gripselect.readers import read_part
 
-    part = read_part(src)
-    p = plan(part, gripper="robotiq-2f85", vise="orange-vise-ov6-200ds3", rest_on="auto")
+    p = plan(read_part(src), gripper="robotiq-2f85", vise="orange-vise-ov6-200ds3", rest_on="auto")
     # --rest-on auto lays the flange flat on f4, not rolling on its rim and hub
     assert p.placement.faces == ("f4",)
+    assert p.selection.status == "ok", p.selection.reasons
+    assert p.selected_grip.pose.details["pad_moved"]["sideways_mm"] != 0
+
+
+def test_hand_over_failure_is_honest(tmp_path):
+    # a 10 mm MFCAD block in the 4.5 in vise: the 2F-85 grips it on the table, but the
+    # jaws cover it to the top, so no grasp hands it over
+    src = PARTS / "0-1-3-10-10-23.step"
+    if not src.exists():
+        pytest.skip(f"{src} is missing (../shared/parts)")
+    from gripselect.readers import read_part
+
+    devices = ["--gripper", "robotiq-2f85", "--vise", "orange-vise-ov45-160ss3"]
+    p = plan(read_part(src), gripper="robotiq-2f85", vise="orange-vise-ov45-160ss3", rest_on="auto")
     assert p.selection.status == "no_handover"
     assert p.selection.pick_grip is not None  # it gets a grip on its own
-    assert p.selection.suggestions
     assert any("free above the jaws" in s for s in p.selection.suggestions)
     # the CLI: exit 1, the pick grasps in the MoveIt file, and a warning
     out = tmp_path / "grasps.json"
-    r = subprocess.run([str(Path(sys.executable).with_name("gripselect")), "plan", str(src), "--gripper", "robotiq-2f85",
-                        "--vise", "orange-vise-ov6-200ds3", "--rest-on", "auto", "--moveit", str(out)],
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run([str(Path(sys.executable).with_name("gripselect")), "plan", str(src), *devices,
+                        "--rest-on", "auto", "--moveit", str(out)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 1, r.stderr
     doc = json.loads(out.read_text())
     assert doc["status"] == "no_handover" and doc["grasps"]

@@ -287,10 +287,12 @@ def grasp_poses(
     from shapely.geometry import Point
 
     c2p = np.asarray(cand.contact2part)
-    region_a, region_b = cand.face_regions
     overlap = cand.overlap
-    if region_a is None or overlap.is_empty:
+    if cand.face_regions[0] is None or overlap.is_empty:
         return [], [PoseTrial("all", (("small_contact", "the faces do not face each other"),))]
+    # each contact face with the faces coplanar with it, facing the same way (a hub
+    # split by a groove, a face broken by a slot): a pad across them touches them all
+    region_a, region_b, joined, regions_by_face = _joined_regions(part, cand, tolerances)
     width = cand.width
     pre_opening = min(gripper.max_opening, width + 2 * options.approach_clearance)
     gap = options.contact_gap
@@ -322,7 +324,8 @@ def grasp_poses(
         c2w = compose(placement.part2world, c2p)
     poses: list[GraspPose] = []
     trials: list[PoseTrial] = []
-    n_dirs = max(1, int(round(360.0 / options.approach_step_deg)))
+    step = options.approach_step_deg
+    n_dirs = max(1, int(round(360.0 / step)))
     # approach angles are counted from "straight down" when the pose on the table is
     # known (so the sampling turns with the part), else from the contact frame's x axis
     phi0 = 0.0
@@ -330,8 +333,12 @@ def grasp_poses(
         up = np.linalg.inv(c2w[:3, :3]) @ np.array([0.0, 0.0, 1.0])
         if math.hypot(up[0], up[2]) > 1e-9:
             phi0 = math.atan2(-up[2], -up[0])
-    for k in range(n_dirs):
-        phi_deg = k * 360.0 / n_dirs
+    needed = gripper.pad_thickness + gripper.finger_thickness + gap
+    budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
+
+    def approach(phi_deg: float) -> PoseTrial | None:
+        """Pose the gripper for one approach direction: a GraspPose appended to poses and
+        its PoseTrial returned, or None for a direction from below the table."""
         phi = phi0 + math.radians(phi_deg)
         z2 = np.array([math.cos(phi), math.sin(phi)])  # approach direction in (x, z)
         x2 = np.array([math.sin(phi), -math.cos(phi)])  # gripper x in (x, z)
@@ -342,7 +349,7 @@ def grasp_poses(
         if c2w is not None:
             approach_world = c2w[:3, :3] @ rot[:, 2]
             if approach_world[2] > math.sin(math.radians(tolerances.angular_deg)):
-                continue  # comes from below the table
+                return None  # comes from below the table
         # table (and other floors): the lowest gripper point is linear in the pad centre p,
         # so each floor is a half-plane of pad centres
         g2c0 = np.eye(4)
@@ -355,6 +362,7 @@ def grasp_poses(
             constraints.append((fl, *_lowest_linear(gripper, compose(fl.contact2floor, g2c0), fl.contact2floor,
                                                    width + 2 * gap, pre_opening, fl.back)))
         lines_c = [(slope, fl.clearance - low) for fl, slope, low in constraints]
+
         def halfplane(lines_c=lines_c):
             # the floors' half-planes of pad centres, built only when the erosion needs them
             out = None
@@ -367,68 +375,81 @@ def grasp_poses(
                        exact=tuple(lines), slack=tolerances.linear_mm)
         if p is None:
             where = " and ".join(fl.name for fl, _, _ in constraints) or "table"
-            trials.append(PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),)))
-            continue
-        pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height)
-        # (polygons only: a snap-rounded overlay can leave stray lines and points)
-        patch_a = _polygonal(pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3))
-        patch_b = _polygonal(pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3))
-        frac = (_fraction(patch_a, pad_area, lines[0], x2, z2, gripper), _fraction(patch_b, pad_area, lines[1], x2, z2, gripper))
-        failures: list[tuple[str, str]] = []
-        # the squeeze passes where the two patches face each other: on two flat faces the
-        # pads' pressure resultants must line up, so the width and the force that count are
-        # those of the patches' common part (a line contact is judged on its own patch)
-        carrying = (patch_a, patch_b)
-        if not lines[0] and not lines[1]:
-            common = patch_a.intersection(patch_b, grid_size=tolerances.linear_mm * 1e-3)
-            carrying = (common, common)
-        widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
-        reach = tuple(min(1.0, w / min(gripper.pad_width, gripper.pad_height)) for w in widths)
-        force = pad_force(gripper, carrying, lines)
-        if min(widths) < gripper.min_contact_width - 1e-9:
-            failures.append(("small_contact", f"the contacts are {widths[0]:.2f} and {widths[1]:.2f} mm across their narrow "
-                                              f"side (minimum {gripper.min_contact_width:g} mm)"))
-        elif force < gripper.min_grip_force - 1e-9 or force <= 0:
-            areas = [float(x.area) for x in carrying]
-            failures.append(("small_contact", f"the contacts of {areas[0]:.2f} and {areas[1]:.2f} mm² carry at most "
-                                              f"{force:.1f} N at the pad's {gripper.max_pressure:g} MPa; the gripper's "
-                                              f"least force is {gripper.min_grip_force:g} N"))
-        g2c = np.eye(4)
-        g2c[:3, :3] = rot
-        g2c[:3, 3] = [p[0], 0.0, p[1]]
-        g2p = compose(c2p, g2c)
-        back = np.eye(4)
-        back[2, 3] = -gripper.approach
-        pre2p = compose(g2p, back)
-        clearance = None
-        for fl, slope, low in constraints:
-            height = low + float(slope @ p)
-            if fl.name == "table":
-                clearance = height
-            if height < fl.clearance - 1e-6:
-                failures.append(("collision_table", f"the {'fingertips' if height > -1 else 'gripper'} would be {height:.2f} mm "
-                                                    f"above the {fl.name} (minimum {fl.clearance:g} mm)"))
-        # finger access: free space in front of each face over the pad
-        needed = gripper.pad_thickness + gripper.finger_thickness + gap
-        tight = []
-        for side, (gap_pts, free) in enumerate(access):
-            if len(gap_pts) == 0:
-                continue
-            inside = shapely.contains_xy(pad, gap_pts[:, 0], gap_pts[:, 1])
-            if inside.any():
-                worst = float(free[inside].min())
-                if worst < needed:
-                    tight.append(f"finger {side + 1} needs {needed:.2f} mm in front of face {cand.faces[side]} "
-                                 f"but has {worst:.2f} mm")
-        if tight:  # one failure per approach, however many fingers (counts stay per approach)
-            failures.append(("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)"))
-        if scene is not None and not any(code == "finger_does_not_fit" for code, _ in failures):
-            hit = scene.hits(gripper_boxes(gripper, width + 2 * gap), g2p)
-            hit += scene.hits(approach_boxes(gripper, pre_opening, gripper.approach), g2p)
-            hit += scene.hits(closing_boxes(gripper, pre_opening, width + 2 * gap), g2p)
-            if hit:
-                names = sorted({h.replace("-approach", " (approach)").replace("-closing", " (closing)") for h in hit})
-                failures.append(("collision_part", "hits the part: " + ", ".join(names)))
+            return PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),))
+
+        def judge(p: np.ndarray, full: bool = True):
+            """The failures of the pad at p (contact, floors, finger access, part) and what a
+            pose needs; ``full=False`` skips the collision test once a cheaper one failed."""
+            pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height)
+            # (polygons only: a snap-rounded overlay can leave stray lines and points)
+            patch_a = _polygonal(pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3))
+            patch_b = _polygonal(pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3))
+            failures: list[tuple[str, str]] = []
+            # the squeeze passes where the two patches face each other: on two flat faces the
+            # pads' pressure resultants must line up, so the width and the force that count are
+            # those of the patches' common part (a line contact is judged on its own patch)
+            carrying = (patch_a, patch_b)
+            if not lines[0] and not lines[1]:
+                common = patch_a.intersection(patch_b, grid_size=tolerances.linear_mm * 1e-3)
+                carrying = (common, common)
+            widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
+            force = pad_force(gripper, carrying, lines)
+            if min(widths) < gripper.min_contact_width - 1e-9:
+                failures.append(("small_contact", f"the contacts are {widths[0]:.2f} and {widths[1]:.2f} mm across their "
+                                                  f"narrow side (minimum {gripper.min_contact_width:g} mm)"))
+            elif force < gripper.min_grip_force - 1e-9 or force <= 0:
+                areas = [float(x.area) for x in carrying]
+                failures.append(("small_contact", f"the contacts of {areas[0]:.2f} and {areas[1]:.2f} mm² carry at most "
+                                                  f"{force:.1f} N at the pad's {gripper.max_pressure:g} MPa; the gripper's "
+                                                  f"least force is {gripper.min_grip_force:g} N"))
+            clearance = None
+            for fl, slope, low in constraints:
+                height = low + float(slope @ p)
+                if fl.name == "table":
+                    clearance = height
+                if height < fl.clearance - 1e-6:
+                    failures.append(("collision_table", f"the {'fingertips' if height > -1 else 'gripper'} would be "
+                                                        f"{height:.2f} mm above the {fl.name} (minimum {fl.clearance:g} mm)"))
+            # finger access: free space in front of each face over the pad
+            tight = []
+            for side, (gap_pts, free) in enumerate(access):
+                if len(gap_pts) == 0:
+                    continue
+                inside = shapely.contains_xy(pad, gap_pts[:, 0], gap_pts[:, 1])
+                if inside.any():
+                    worst = float(free[inside].min())
+                    if worst < needed:
+                        tight.append(f"finger {side + 1} needs {needed:.2f} mm in front of face {cand.faces[side]} "
+                                     f"but has {worst:.2f} mm")
+            if tight:  # one failure per approach, however many fingers (counts stay per approach)
+                failures.append(("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)"))
+            g2c = np.eye(4)
+            g2c[:3, :3] = rot
+            g2c[:3, 3] = [p[0], 0.0, p[1]]
+            g2p = compose(c2p, g2c)
+            if scene is not None and not any(code == "finger_does_not_fit" for code, _ in failures) and (full or not failures):
+                hit = scene.hits(gripper_boxes(gripper, width + 2 * gap), g2p)
+                hit += scene.hits(approach_boxes(gripper, pre_opening, gripper.approach), g2p)
+                hit += scene.hits(closing_boxes(gripper, pre_opening, width + 2 * gap), g2p)
+                if hit:
+                    names = sorted({h.replace("-approach", " (approach)").replace("-closing", " (closing)") for h in hit})
+                    failures.append(("collision_part", "hits the part: " + ", ".join(names)))
+            return failures, (pad, patch_a, patch_b, widths, force, clearance, g2p)
+
+        failures, judged = judge(p)
+        moved = None
+        if failures and {code for code, _ in failures} <= _FEATURE_FAILURES:
+            # the pad hit a rim, a boss or a groove wall: slide it about the face, deeper,
+            # back and sideways, to a position whose contact still holds (see _around)
+            for q, shift in _around(p, x2, z2, gripper, lines_c):
+                if budget[0] <= 0:
+                    break
+                budget[0] -= 1
+                f2, j2 = judge(q, full=False)
+                if not f2:
+                    p, failures, judged, moved = q, f2, j2, shift
+                    break
+        pad, patch_a, patch_b, widths, force, clearance, g2p = judged
         offset = float(np.linalg.norm(p - target))
         hold = None
         if not failures and load is not None:
@@ -442,8 +463,12 @@ def grasp_poses(
                                           f"{load.acceleration / 9.80665:.2g} g extra): needs {hold.force_needed:.1f} N per pad, "
                                           f"the gripper gives {force:.1f} N{limited}"))
         if failures:
-            trials.append(PoseTrial(label, tuple(failures)))
-            continue
+            return PoseTrial(label, tuple(failures))
+        back = np.eye(4)
+        back[2, 3] = -gripper.approach
+        pre2p = compose(g2p, back)
+        frac = (_fraction(patch_a, pad_area, lines[0], x2, z2, gripper), _fraction(patch_b, pad_area, lines[1], x2, z2, gripper))
+        reach = tuple(min(1.0, w / min(gripper.pad_width, gripper.pad_height)) for w in widths)
         g2w = pre2w = None
         if c2w is not None:
             g2w = compose(placement.part2world, g2p)
@@ -457,6 +482,13 @@ def grasp_poses(
         details["grip_force_N"] = round(float(force), 6)
         if floors:
             details["floors"] = [fl.name for fl in floors]
+        if moved is not None:
+            details["pad_moved"] = moved
+        if any(joined):
+            touched = [sorted(n for n in names if not patch.is_empty and _touches(patch, regions_by_face[n]))
+                       for names, patch in zip(joined, (patch_a, patch_b))]
+            if any(touched):
+                details["coplanar_faces"] = touched
         details["quality_terms"] = {k: round(v, 6) for k, v in terms.items()}
         poses.append(GraspPose(
             candidate=cand.id, approach_deg=phi_deg, gripper2part=readonly(g2p), pregrasp2part=readonly(pre2p),
@@ -466,9 +498,117 @@ def grasp_poses(
             approach_world=None if approach_world is None else readonly(approach_world), quality=quality,
             details=details, holding=hold,
         ))
-        trials.append(PoseTrial(label, ()))
+        return PoseTrial(label, ())
+
+    near_misses = []
+    for k in range(n_dirs):
+        trial = approach(k * 360.0 / n_dirs)
+        if trial is not None:
+            trials.append(trial)
+            if trial.failures and {code for code, _ in trial.failures} <= _WINDOW_FAILURES:
+                near_misses.append(k * 360.0 / n_dirs)
+    # a feasible window narrower than the step can fall between two directions that
+    # both collide: with none feasible, try the directions REFINE_STEP_DEG apart
+    # around each that failed only by a collision
+    if not poses and near_misses and step > REFINE_STEP_DEG + 1e-9:
+        tried = {round(k * 360.0 / n_dirs, 6) for k in range(n_dirs)}
+        fine = max(1, int(math.ceil(step / REFINE_STEP_DEG)))
+        extra = sorted({round((phi + s * step / fine) % 360.0, 6) for phi in near_misses
+                        for s in range(-(fine - 1), fine) if s} - tried)
+        for phi_deg in extra:
+            trial = approach(phi_deg)
+            if trial is not None:
+                trials.append(trial)
     poses.sort(key=lambda q: (-significant(q.quality), q.approach_deg))
     return poses[: options.max_poses], trials
+
+
+#: the failures a pad that slides about the face may clear: it hit the part (a rim, a
+#: boss, a groove wall) or a finger had no room in front of the face there
+_FEATURE_FAILURES = frozenset({"collision_part", "finger_does_not_fit"})
+#: the failures of an approach next to which a narrow feasible window may lie
+_WINDOW_FAILURES = frozenset({"collision_part", "collision_table", "finger_does_not_fit"})
+#: the slides tried around a pad that hit the part, as fractions of the pad's size along
+#: each of its axes (both ways), smallest first
+RELOCATE_FRACTIONS = (1 / 16, 1 / 8, 1 / 4, 1 / 2)
+#: pad positions the slides may judge per candidate (they cost a collision test each)
+RELOCATE_BUDGET = 48
+#: the approach step (deg) tried near directions that failed by a collision when a
+#: candidate has no feasible approach at the coarse step (the judge's io1 grasp lay in
+#: a window narrower than 15°)
+REFINE_STEP_DEG = 5.0
+
+
+def _around(p: np.ndarray, x2: np.ndarray, z2: np.ndarray, gripper: Gripper, lines):
+    """Pad centres near p, each slid along one pad axis by RELOCATE_FRACTIONS of the pad's
+    size (both ways, smallest slide first) and kept above every floor (``lines``: n·q ≥
+    offset), each with its slide as ``{"deeper_mm": along the approach, "sideways_mm":
+    along the gripper's x}``."""
+    steps = []
+    for frac in RELOCATE_FRACTIONS:
+        for axis, size, key in ((z2, gripper.pad_height, "deeper_mm"), (x2, gripper.pad_width, "sideways_mm")):
+            for sign in (-1.0, 1.0):
+                d = sign * frac * size
+                steps.append((abs(d), key, d, axis))
+    steps.sort(key=lambda t: t[0])
+    for _, key, d, axis in steps:
+        q = p + d * axis
+        if all(float(n @ q) >= off - 1e-6 for n, off in lines):
+            yield q, {"deeper_mm": round(d, 6) if key == "deeper_mm" else 0.0,
+                      "sideways_mm": round(d, 6) if key == "sideways_mm" else 0.0}
+
+
+def _joined_regions(part: Part, cand: Candidate, tol: Tolerances):
+    """The candidate's two face regions (contact x, z), each joined with the planar faces
+    coplanar with its face and facing the same way (a hub split by a groove, a face
+    broken by a slot): a flat pad across them touches them all, so they are one contact.
+    Returns (region_a, region_b, (joined names a, joined names b), {name: region}).
+    Other kinds of candidate (line contacts on cylinders) are returned as they are."""
+    region_a, region_b = cand.face_regions
+    if cand.kind != "planar":
+        return region_a, region_b, ((), ()), {}
+    from shapely.ops import unary_union
+
+    c2p = np.asarray(cand.contact2part)
+    origin, u, v = c2p[:3, 3], c2p[:3, 0], c2p[:3, 2]
+    out, names, by_face = [], [], {}
+    for region, index in zip((region_a, region_b), cand.face_indices):
+        others = [part.faces[j] for j in _coplanar(part, index, tol)]
+        polys = []
+        for g in others:
+            poly = _polygonal(g.polygon(origin, u, v))
+            if not poly.is_empty and poly.area > 0:
+                by_face[g.name] = poly
+                polys.append(poly)
+        out.append(unary_union([region, *polys]) if polys else region)
+        names.append(tuple(g.name for g in others if g.name in by_face))
+    return out[0], out[1], tuple(names), by_face
+
+
+def _coplanar(part: Part, index: int, tol: Tolerances) -> tuple[int, ...]:
+    """Indices of the other planar faces in the plane of face ``index``, facing its way
+    (normals within the angular tolerance, offsets within the linear one); kept on the part."""
+    memo = part.__dict__.setdefault("_coplanar_memo", {})
+    key = (tol.linear_mm, tol.cos_angular)
+    if key not in memo:
+        planes = [(f.index, np.asarray(f.normal, dtype=float), float(f.offset)) for f in part.faces if f.kind == "plane"]
+        groups: dict[int, tuple[int, ...]] = {}
+        if planes:
+            idx = np.array([i for i, _, _ in planes])
+            normals = np.array([n for _, n, _ in planes])
+            offsets = np.array([d for _, _, d in planes])
+            for k, (i, n, d) in enumerate(planes):
+                same = (normals @ n >= tol.cos_angular) & (np.abs(offsets - d) <= tol.linear_mm)
+                same[k] = False
+                if same.any():
+                    groups[i] = tuple(int(j) for j in idx[same])
+        memo[key] = groups
+    return memo[key].get(index, ())
+
+
+def _touches(patch, region) -> bool:
+    """A pad patch lies partly on this region (more than a sliver of float noise)."""
+    return bool(patch.intersects(region)) and float(patch.intersection(region).area) > 1e-6
 
 
 #: weights of the pose quality (and the default grip score): see docs/scoring.md
