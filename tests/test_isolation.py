@@ -53,6 +53,29 @@ def test_forked_exception_is_named():
 
 
 @needs_fork
+def test_notes_survive_a_crash_and_an_overrun():
+    # what the child learnt before it died comes back on the exception (the STEP reader
+    # sends the parser's errors this way, so a crash in the transfer is reported with them)
+    def crash():
+        isolation.note("occt-error\tUnresolved Reference #12")
+        isolation.note("second\nline")
+        _segfault()
+
+    with pytest.raises(ChildCrashed) as info:
+        isolation.run_forked(crash, deadline_s=30)
+    assert info.value.notes == ("occt-error\tUnresolved Reference #12", "second line")
+
+    def late():
+        isolation.note("parsed")
+        time.sleep(60)
+
+    with pytest.raises(ChildLate) as info:
+        isolation.run_forked(late, deadline_s=0.3)
+    assert info.value.notes == ("parsed",)
+    isolation.note("in the parent: nothing")  # not in a child: does nothing, raises nothing
+
+
+@needs_fork
 def test_forked_exit_without_result():
     with pytest.raises(ChildFailed, match=r"exit 3, no result"):
         isolation.run_forked(lambda: os._exit(3), deadline_s=30)

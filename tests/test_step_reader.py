@@ -708,6 +708,19 @@ def test_forked_read_after_parallel_meshing(tmp_path, monkeypatch):
     assert part.counts["faces"] == 6
 
 
+@pytest.mark.skipif(not hasattr(step_reader.os, "fork"), reason="no fork on this platform")
+def test_every_step_transfer_is_under_the_deadline(tmp_path, monkeypatch):
+    # a valid STEP file is read in the forked child too (issue 20): OCCT's transfer can
+    # take minutes on a valid file, and its parser looped in a process that had parsed
+    # damaged files; an overrun is a ReadError naming the file, and this process lives on
+    path = write_step(plate_with_holes(), tmp_path / "plate.step")
+    monkeypatch.setattr(step_reader, "FORKED_TIMEOUT_S", 0.001)
+    with pytest.raises(ReadError, match=r"plate\.step: OCCT did not finish reading the file in 0\.001 s"):
+        read_part(path)
+    monkeypatch.setattr(step_reader, "FORKED_TIMEOUT_S", 600.0)
+    assert read_part(path).kind_counts["cylinder"] == 2
+
+
 @pytest.mark.parametrize("how", ["forked", "fresh interpreter"])
 def test_step_whose_parser_looped_in_the_isolated_child(monkeypatch, how):
     # found by `make fuzz`: a damaged STEP file (a record cut in half, an unresolved

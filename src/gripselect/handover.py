@@ -156,8 +156,42 @@ def _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp
     return float(np.linalg.norm(gap))
 
 
+def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> list:
+    """Per contact side of a grasp or clamp: (contact y, its polygons, a thunk giving
+    their boundary samples in the part, their bounding box in the part or None).  ``memo_on`` (a pose): kept on it, since the
+    selection measures each pose against many others."""
+    import shapely
+
+    memo = None
+    if memo_on is not None:
+        memo = memo_on.__dict__.setdefault("_handover_sides", {})
+        key = (id(c2p), float(width))
+        if key in memo:
+            return memo[key]
+    out = []
+    for patch, sign in zip(patches, (1.0, -1.0)):
+        y, polys = sign * width / 2, _polygons(patch)
+        cache: list = []
+
+        def boundary(polys=polys, y=y, cache=cache):
+            if not cache:
+                cache.append(_boundary(polys, c2p, y))
+            return cache[0]
+
+        box = None
+        if polys:
+            x0, z0, x1, z1 = shapely.union_all(polys).bounds if len(polys) > 1 else polys[0].bounds
+            corners = transform_points(np.asarray(c2p, dtype=float),
+                                       np.array([[x, y, z] for x in (x0, x1) for z in (z0, z1)]))
+            box = (corners.min(axis=0), corners.max(axis=0))
+        out.append((y, polys, boundary, box))
+    if memo is not None:
+        memo[key] = out
+    return out
+
+
 def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_c2p: np.ndarray, clamp_width: float,
-                   clamp_patches, at_least: float | None = None) -> float:
+                   clamp_patches, at_least: float | None = None, *, grip_pose=None, clamp_pose=None) -> float:
     """The least distance (mm) on the part between a grasp's pad patches and a clamp's
     jaw patches (each as shapely polygons in its candidate's contact (x, z), at contact
     y = ±width/2).  Patches in one plane are compared exactly in that plane.  Otherwise
@@ -168,7 +202,8 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
 
     ``at_least`` (mm): the caller only needs to know whether the distance is below it;
     when the patches' bounding boxes are already that far apart, that lower bound is
-    returned without sampling."""
+    returned without sampling.  ``grip_pose`` / ``clamp_pose``: the poses the patches
+    belong to, on which their boundary samples are kept for the next call."""
     import shapely
 
     if at_least is not None:
@@ -178,11 +213,16 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
 
     g2c = compose(invert(clamp_c2p), grip_c2p)  # grip contact → clamp contact
     best = math.inf
-    grips = [(sign * grip_width / 2, _polygons(p)) for p, sign in zip(grip_patches, (1.0, -1.0))]
-    clamps = [(sign * clamp_width / 2, _polygons(p)) for p, sign in zip(clamp_patches, (1.0, -1.0))]
-    for gy, gpolys in grips:
-        for cy, cpolys in clamps:
+    grips = _sides(grip_c2p, grip_width, grip_patches, grip_pose)
+    clamps = _sides(clamp_c2p, clamp_width, clamp_patches, clamp_pose)
+    for gy, gpolys, gbound, gbox in grips:
+        for cy, cpolys, cbound, cbox in clamps:
             if not gpolys or not cpolys:
+                continue
+            # these two sides' bounding boxes are too far apart for them to give less than
+            # the best so far (even less the sampling's allowance): skip them
+            gap = np.maximum(0.0, np.maximum(gbox[0] - cbox[1], cbox[0] - gbox[1]))
+            if float(np.linalg.norm(gap)) - SAMPLE_MM / 2 >= best:
                 continue
             # the grip patch plane in the clamp frame: its normal is the grip's y axis
             n = g2c[:3, 1]
@@ -202,8 +242,7 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
             # against the other's exact polygons (less the boundary sampling's error)
             if _cross(gpolys, gy, cpolys, cy, g2c):
                 return 0.0
-            d = min(_to_polygons(_boundary(gpolys, grip_c2p, gy), clamp_c2p, cy, cpolys),
-                    _to_polygons(_boundary(cpolys, clamp_c2p, cy), grip_c2p, gy, gpolys))
+            d = min(_to_polygons(gbound(), clamp_c2p, cy, cpolys), _to_polygons(cbound(), grip_c2p, gy, gpolys))
             best = min(best, max(0.0, d - SAMPLE_MM / 2))
     return best
 
@@ -215,7 +254,8 @@ def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: floa
     grasp : a :class:`gripselect.poses.GraspPose`; clamp : a :class:`gripselect.poses.ClampPose`.
     """
     d = patch_distance(np.asarray(grip_cand.contact2part), grip_cand.width, grasp.patches,
-                       np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, at_least=clearance)
+                       np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, at_least=clearance,
+                       grip_pose=grasp, clamp_pose=clamp)
     if d < clearance:
         return Conflict("patches", f"the pads come within {d:.1f} mm of the jaws' contact patches on the part "
                                    f"(the hand-over needs {clearance:g} mm)")

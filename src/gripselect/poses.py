@@ -336,9 +336,10 @@ def grasp_poses(
     needed = gripper.pad_thickness + gripper.finger_thickness + gap
     budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
 
-    def approach(phi_deg: float) -> PoseTrial | None:
+    def approach(phi_deg: float) -> tuple[PoseTrial | None, bool]:
         """Pose the gripper for one approach direction: a GraspPose appended to poses and
-        its PoseTrial returned, or None for a direction from below the table."""
+        (its PoseTrial, whether it was a near miss: its pad found a place and failed only
+        by a collision); the trial is None for a direction from below the table."""
         phi = phi0 + math.radians(phi_deg)
         z2 = np.array([math.cos(phi), math.sin(phi)])  # approach direction in (x, z)
         x2 = np.array([math.sin(phi), -math.cos(phi)])  # gripper x in (x, z)
@@ -349,7 +350,7 @@ def grasp_poses(
         if c2w is not None:
             approach_world = c2w[:3, :3] @ rot[:, 2]
             if approach_world[2] > math.sin(math.radians(tolerances.angular_deg)):
-                return None  # comes from below the table
+                return None, False  # comes from below the table
         # table (and other floors): the lowest gripper point is linear in the pad centre p,
         # so each floor is a half-plane of pad centres
         g2c0 = np.eye(4)
@@ -374,8 +375,9 @@ def grasp_poses(
         p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, lines_c, halfplane,
                        exact=tuple(lines), slack=tolerances.linear_mm)
         if p is None:
+            # (no direction near this one is likely to do better: not a near miss)
             where = " and ".join(fl.name for fl, _, _ in constraints) or "table"
-            return PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),))
+            return PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),)), False
 
         def judge(p: np.ndarray, full: bool = True):
             """The failures of the pad at p (contact, floors, finger access, part) and what a
@@ -463,7 +465,7 @@ def grasp_poses(
                                           f"{load.acceleration / 9.80665:.2g} g extra): needs {hold.force_needed:.1f} N per pad, "
                                           f"the gripper gives {force:.1f} N{limited}"))
         if failures:
-            return PoseTrial(label, tuple(failures))
+            return PoseTrial(label, tuple(failures)), {code for code, _ in failures} <= _WINDOW_FAILURES
         back = np.eye(4)
         back[2, 3] = -gripper.approach
         pre2p = compose(g2p, back)
@@ -498,25 +500,25 @@ def grasp_poses(
             approach_world=None if approach_world is None else readonly(approach_world), quality=quality,
             details=details, holding=hold,
         ))
-        return PoseTrial(label, ())
+        return PoseTrial(label, ()), False
 
     near_misses = []
     for k in range(n_dirs):
-        trial = approach(k * 360.0 / n_dirs)
+        trial, near = approach(k * 360.0 / n_dirs)
         if trial is not None:
             trials.append(trial)
-            if trial.failures and {code for code, _ in trial.failures} <= _WINDOW_FAILURES:
+            if near:
                 near_misses.append(k * 360.0 / n_dirs)
     # a feasible window narrower than the step can fall between two directions that
     # both collide: with none feasible, try the directions REFINE_STEP_DEG apart
-    # around each that failed only by a collision
+    # around each whose pad found a place but failed only by a collision
     if not poses and near_misses and step > REFINE_STEP_DEG + 1e-9:
         tried = {round(k * 360.0 / n_dirs, 6) for k in range(n_dirs)}
         fine = max(1, int(math.ceil(step / REFINE_STEP_DEG)))
         extra = sorted({round((phi + s * step / fine) % 360.0, 6) for phi in near_misses
                         for s in range(-(fine - 1), fine) if s} - tried)
         for phi_deg in extra:
-            trial = approach(phi_deg)
+            trial, _ = approach(phi_deg)
             if trial is not None:
                 trials.append(trial)
     poses.sort(key=lambda q: (-significant(q.quality), q.approach_deg))
