@@ -187,8 +187,18 @@ def run_forked(fn: Callable[[], Any], *, deadline_s: float, stage_s: float | Non
     os.close(fd)
     notes_fd, notes = tempfile.mkstemp(prefix="gripselect-child-", suffix=".notes")
     stage_r, stage_w = os.pipe()
+    import gc
+
     try:
-        pid = os.fork()
+        # the objects that exist now are left out of the child's garbage collections: a
+        # collection touches every object it tracks, and so copies the parent's heap page
+        # by page (copy-on-write); the parent unfreezes them once the child exists
+        gc.freeze()
+        try:
+            pid = os.fork()
+        except BaseException:
+            gc.unfreeze()
+            raise
         if pid == 0:  # the child: run, write the result, leave without any Python clean-up
             code = 0
             try:
@@ -213,6 +223,7 @@ def run_forked(fn: Callable[[], Any], *, deadline_s: float, stage_s: float | Non
                 code = 1
             finally:
                 os._exit(code)
+        gc.unfreeze()
         os.close(stage_w)
         stage_w = -1
         try:
