@@ -381,8 +381,24 @@ def grasp_poses(
 
         def judge(p: np.ndarray, full: bool = True):
             """The failures of the pad at p (contact, floors, finger access, part) and what a
-            pose needs; ``full=False`` skips the collision test once a cheaper one failed."""
+            pose needs; ``full=False`` stops at the first test that fails, cheapest first
+            (then what a pose needs is None)."""
             pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height)
+            # finger access: free space in front of each face over the pad (cheap: first)
+            tight = []
+            for side, (gap_pts, free) in enumerate(access):
+                if len(gap_pts) == 0:
+                    continue
+                inside = shapely.contains_xy(pad, gap_pts[:, 0], gap_pts[:, 1])
+                if inside.any():
+                    worst = float(free[inside].min())
+                    if worst < needed:
+                        tight.append(f"finger {side + 1} needs {needed:.2f} mm in front of face {cand.faces[side]} "
+                                     f"but has {worst:.2f} mm")
+            # one failure per approach, however many fingers (counts stay per approach)
+            access_failure = [("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)")] if tight else []
+            if access_failure and not full:
+                return access_failure, None
             # (polygons only: a snap-rounded overlay can leave stray lines and points)
             patch_a = _polygonal(pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3))
             patch_b = _polygonal(pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3))
@@ -412,19 +428,7 @@ def grasp_poses(
                 if height < fl.clearance - 1e-6:
                     failures.append(("collision_table", f"the {'fingertips' if height > -1 else 'gripper'} would be "
                                                         f"{height:.2f} mm above the {fl.name} (minimum {fl.clearance:g} mm)"))
-            # finger access: free space in front of each face over the pad
-            tight = []
-            for side, (gap_pts, free) in enumerate(access):
-                if len(gap_pts) == 0:
-                    continue
-                inside = shapely.contains_xy(pad, gap_pts[:, 0], gap_pts[:, 1])
-                if inside.any():
-                    worst = float(free[inside].min())
-                    if worst < needed:
-                        tight.append(f"finger {side + 1} needs {needed:.2f} mm in front of face {cand.faces[side]} "
-                                     f"but has {worst:.2f} mm")
-            if tight:  # one failure per approach, however many fingers (counts stay per approach)
-                failures.append(("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)"))
+            failures += access_failure
             g2c = np.eye(4)
             g2c[:3, :3] = rot
             g2c[:3, 3] = [p[0], 0.0, p[1]]
