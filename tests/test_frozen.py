@@ -20,15 +20,17 @@ CDWS = ("cdws-gripper", "cdws-vise")
 
 # (file, devices, status, rests on, grip faces, clamp faces, grip score, clamp score, why changed)
 FROZEN = [
-    ("io1-ug-214.stp", TWO, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 80.54536399049395, 36.862713449944806,
+    ("io1-ug-214.stp", TWO, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 86.2925810623529, 36.862713449944806,
      "was no_grip resting on its rim and hub (p 0.382, margin 0.01): --rest-on auto now lays the flange flat on f4 "
      "(p 0.361, margin 3.46; issue 13.5).  The grasp across the hub f7 put its pad on the 4 mm rim and hit it; the "
      "pad now slides 5.5 mm sideways off the rim (13.2, the judge's io1 case), and that grasp hands over into the "
-     "4.5 in vise (it was no_handover before the slide)"),
-    ("io1-ug-214.stp", CDWS, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 75.80431976165849, 52.11957757248848,
+     "4.5 in vise (it was no_handover before the slide).  The hub is two faces, f7 and f11 (one cylinder, r 31, "
+     "cut by the groove f9): the line across it is one contact of 22 mm over both (13.2), 86.3 where f7 alone gave 80.5"),
+    ("io1-ug-214.stp", CDWS, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 79.47886044407319, 52.11957757248848,
      "was no_grip on its rim; flat on f4 (13.5).  Across the hub f7 the pad hit the rim at every 15° approach; it "
      "now backs off 4.8 mm (13.2) and the 5° refinement finds approaches the 15° step missed, so the grasp across "
-     "f7 (75.8) beats the one across the cylinder f11 (64.2) chosen before; the clamp across f5 is unchanged"),
+     "the hub, f7 with f11 (one cylinder cut by a groove, now one line contact: 13.2), scores 79.5 and beats the "
+     "grasp across f11 alone (64.2) chosen before; the clamp across f5 is unchanged"),
     ("nist_ftc_11_asme1_rb.stp", TWO, "no_clamp", ("f2",), None, None, None, None,
      "unchanged status; it now rests flat on f2 (13.5), not on a hull facet"),
     ("isolated-heuristics-test.stp", TWO, "no_grip", ("f3",), None, ("f3", "f5"), None, 99.9923718883393, None),

@@ -358,3 +358,56 @@ def test_strip_cover_matches_the_polygon_overlay():
         assert abs(_strip_cover(st, p, x2, z2, 11, 10)[0] - exact) < 0.1
     # a region that is not a strip of rectangles is left to the overlay
     assert _strip_intervals(shapely.Point(0, 0).buffer(3)) is None
+
+
+def test_coplanar_faces_a_pad_spans_are_one_contact():
+    # a 40 x 30 x 30 block whose left side is broken by a 4 mm deep notch (z 12..20)
+    # into two coplanar faces: a 20 mm pad over the notch touches both, and its patch on
+    # that side is the union, more than the part on the candidate's own face (issue 13.2)
+    from flatgen import prism
+    from gripselect.readers.flatfile import parse_flat
+
+    part = parse_flat(prism([(0, 0), (40, 0), (40, 30), (0, 30), (0, 20), (4, 20), (4, 12), (0, 12)], 30,
+                            name="notched"), units="mm")
+    p = plan(part, gripper=load_gripper(DATA / "test-gripper.toml"), vise=load_vise(DATA / "test-vise.toml"),
+             rest_on="-z", suggest=False)
+    left = {f.name for f in part.faces if f.normal is not None and f.normal[0] < -0.99 and abs(f.centroid[0]) < 1e-6}
+    assert len(left) == 2
+    joined = 0
+    for ev in p.grips:
+        c = p.candidate(ev.candidate)
+        if not ev.poses or c.kind != "planar" or not set(c.faces) & left:
+            continue
+        q = ev.poses[0]
+        side = 0 if c.faces[0] in left else 1
+        other = left - {c.faces[side]}
+        assert q.details["coplanar_faces"][side] == sorted(other)
+        own = q.patches[side].intersection(c.face_regions[side]).area
+        assert q.patches[side].area > own + 1.0  # the pad's patch reaches onto the other face
+        joined += 1
+    assert joined == 2
+
+
+def test_a_line_across_a_grooved_shaft_is_one_contact():
+    # a 60 mm shaft (r 10) cut by a 4 mm groove: two coaxial faces of one cylinder; the
+    # line across the diameter runs over both, 56 mm, as one contact (issue 13.2)
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+
+    from gripselect.extract import extract
+    from gripselect.readers import part_from_object
+
+    shaft = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(0, 0, 0), gp_Dir(1, 0, 0)), 10.0, 60.0).Shape()
+    ring = BRepAlgoAPI_Cut(BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(28, 0, 0), gp_Dir(1, 0, 0)), 12.0, 4.0).Shape(),
+                           BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(27, 0, 0), gp_Dir(1, 0, 0)), 8.0, 6.0).Shape()).Shape()
+    part = part_from_object(BRepAlgoAPI_Cut(shaft, ring).Shape())
+    outer = [f for f in part.faces if f.kind == "cylinder" and abs(f.radius - 10.0) < 1e-6]
+    assert len(outer) == 2
+    names = {f.name for f in outer}
+    across = [c for c in extract(part, kinds=("cylinder",)) if c.kind == "cylinder" and set(c.faces) & names]
+    assert across
+    for c in across:
+        assert c.meta["line_length_mm"] == pytest.approx(56.0, abs=1e-3)
+        assert set(c.faces) <= names
+        assert c.overlap.area == pytest.approx(56.0 * 0.5, rel=1e-3)  # the 0.5 mm strip over both faces

@@ -23,7 +23,7 @@ operations and patch mechanics apply (ρ → L/4 for a line of length L).
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -172,33 +172,93 @@ def curved_pairs(part: Part, tol: Tolerances, kinds: Iterable[str]) -> list[dict
     out: list[dict] = []
     cylinders = [f for f in part.faces if f.kind == "cylinder" and f.convex]
     if "cylinder" in kinds:
-        for f in cylinders:
-            out.extend(_across(part, f, tol))
+        for group in coaxial_groups(cylinders, tol):
+            out.extend(_across(part, group, tol))
     if "cylinder-plane" in kinds:
         for f in cylinders:
             out.extend(_against_planes(part, f, tol))
     return out
 
 
-def _across(part: Part, f: Face, tol: Tolerances) -> list[dict]:
+def coaxial_groups(cylinders: Sequence[Face], tol: Tolerances) -> list[list[Face]]:
+    """The cylinders grouped by their surface: one axis line and one radius (within the
+    tolerances).  A shaft split into two half-cylinders at its seams, or a hub cut by a
+    groove, is one group; each group is in face order, groups by their first face."""
+    groups: list[list[Face]] = []
+    for f in cylinders:
+        axis, origin = unit(f.axis), np.asarray(f.origin, dtype=float)
+        for g in groups:
+            h = g[0]
+            ha, ho = unit(h.axis), np.asarray(h.origin, dtype=float)
+            off = origin - ho
+            off = off - ha * float(off @ ha)
+            if (abs(float(f.radius) - float(h.radius)) <= tol.linear_mm and abs(float(axis @ ha)) >= tol.cos_angular
+                    and float(np.linalg.norm(off)) <= tol.linear_mm):
+                g.append(f)
+                break
+        else:
+            groups.append([f])
+    return groups
+
+
+def _merged(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Intervals with the overlapping and touching ones joined, in order."""
+    out: list[list[float]] = []
+    for lo, hi in sorted(intervals):
+        if out and lo <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], hi)
+        else:
+            out.append([lo, hi])
+    return [(a, b) for a, b in out]
+
+
+def _across(part: Part, group: Sequence[Face], tol: Tolerances) -> list[dict]:
+    """Grips across the diameter of one cylindrical surface: its faces (``group``, see
+    coaxial_groups) together, so that a line running from one face onto the next (a
+    shaft split at its seams, a hub cut by a groove) is one contact.  Heights are along
+    the first face's axis from its origin; the jaw on each side presses on the face that
+    carries the most of that side's line."""
     from .raycast import ray_caster
 
+    f = group[0]
     axis, origin, r = unit(f.axis), np.asarray(f.origin), float(f.radius)
     ref = _reference(axis, part, origin)
     other = np.cross(axis, ref)
     out = []
     ray = None
-    unrolled = _unrolled(f)
+    # each face's unrolled region, and how its own heights map to the first face's
+    faces = [(g, _unrolled(g), float((np.asarray(g.origin) - origin) @ axis), 1.0 if float(unit(g.axis) @ axis) > 0 else -1.0)
+             for g in group]
+
+    def lines(d):
+        """The heights covered at angle d, and the face covering the most of them (or None)."""
+        if len(faces) == 1:
+            return _lines_on_face(f, d, tol, faces[0][1]), f
+        found, best, most = [], None, 0.0
+        for g, unrolled, shift, sign in faces:
+            iv = _lines_on_face(g, d, tol, unrolled)
+            if iv is None:
+                continue
+            iv = [tuple(sorted((shift + sign * a, shift + sign * b))) for a, b in iv]
+            found += iv
+            length = sum(b - a for a, b in iv)
+            if length > most:
+                best, most = g, length
+        return (_merged(found) if found else None), best
+
     for k in range(CYLINDER_DIRECTIONS):
         t = math.pi * k / CYLINDER_DIRECTIONS
         d = math.cos(t) * ref + math.sin(t) * other
-        near = _lines_on_face(f, d, tol, unrolled)
-        far = _lines_on_face(f, -d, tol, unrolled)
+        near, near_face = lines(d)
+        far, far_face = lines(-d)
         if near is None or far is None:
             continue
         both = _intersect(near, far, tol.linear_mm)
         if not both:
             continue
+        if near_face.index > far_face.index:
+            # the lower-indexed face first, and the closing axis its outward normal
+            d, near_face, far_face = -d, far_face, near_face
         lo = min(a for a, _ in both)
         hi = max(b for _, b in both)
         mid = (lo + hi) / 2
@@ -211,8 +271,8 @@ def _across(part: Part, f: Face, tol: Tolerances) -> list[dict]:
         if fill <= 0:
             continue
         out.append({
-            "faces": (f.name, f.name),
-            "face_indices": (f.index, f.index),
+            "faces": (near_face.name, far_face.name),
+            "face_indices": (near_face.index, far_face.index),
             "order": k,
             "kind": "cylinder",
             "axis": readonly(d),
