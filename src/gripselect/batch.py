@@ -328,7 +328,7 @@ def iter_records(lines):
             continue
         try:
             rec = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):  # RecursionError: brackets nested too deeply
             yield None
             continue
         yield rec if isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA else None

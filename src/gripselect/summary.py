@@ -244,9 +244,15 @@ def read_records(path: str | Path) -> tuple[list[dict], int]:
     replaces the earlier one), in the order first seen; and the count of lines that are
     not batch records.  Raises UsageError when the file is missing or holds no record."""
 
+    import os
+
+    from .gate import check_regular
+
     p = Path(path)
-    if not p.is_file():
+    if not os.path.lexists(p):
         raise UsageError(f"{path}: no such batch output (a JSONL file written by `gripselect batch -o`)")
+    # the input gate: a pipe, a device, a folder or a link loop is named as such, never read
+    check_regular(p, "batch output (a JSONL file written by `gripselect batch -o`)", UsageError)
     records: dict[str, dict] = {}
     bad = 0
     from .batch import iter_records

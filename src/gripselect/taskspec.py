@@ -150,17 +150,27 @@ def _example(op: str) -> str:
 _FILE_KEYS = {"command", "verb", "part", "from", "to", "operation", "entities"}
 
 
+#: the largest task file read (bytes): a task file is a few lines
+TASK_FILE_MAX_BYTES = 1 << 20
+
+
 def load_task_file(path: str | Path) -> TaskSpec:
     """A task from a TOML file: either ``command = "TRANSFER part FROM table TO vise FOR
     deburring S2"`` or the fields ``verb``, ``part``, ``from``, ``to``, ``operation`` and
     ``entities`` (a list), at the top level or in a ``[task]`` table."""
+    import os
+
+    from .gate import read_bounded
+
     p = Path(path)
+    if not os.path.lexists(p):
+        raise UsageError(f"{p}: no such task file")
+    # the input gate: a regular file, read with a bound (a pipe would be read forever)
+    raw = read_bounded(p, TASK_FILE_MAX_BYTES, "task file (TOML)", UsageError)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError(f"{p}: no such task file") from None
-    except OSError as exc:
-        raise UsageError(f"{p}: cannot read the task file ({exc.strerror or exc})") from None
+        data = tomllib.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise UsageError(f"{p}: the TOML is nested too deeply; not a task file") from None
     except UnicodeDecodeError:
         raise UsageError(f"{p}: not a text file") from None
     except tomllib.TOMLDecodeError as exc:

@@ -382,20 +382,28 @@ def _external_buffers(tree: dict, path: Path, source: str, max_file_mb: float | 
     from ..gate import check_regular
 
     total = 0
+    sizes: list[tuple[int, str]] = []
     for key in ("buffers", "images"):
-        for item in tree.get(key) or []:
+        items = tree.get(key) or []
+        for item in items if isinstance(items, list) else []:
             uri = item.get("uri") if isinstance(item, dict) else None
             if not isinstance(uri, str) or uri.startswith("data:"):
                 continue
             ref = path.parent / uri
             st = check_regular(ref, f"glTF {key[:-1]}", lambda m: ReadError(f"{key[:-1]} {uri!r}: {m}", path=source))
             total += st.st_size
+            sizes.append((st.st_size, uri))
+            declared = item.get("byteLength")
+            if key == "buffers" and isinstance(declared, int) and st.st_size < declared:
+                raise ReadError(f"buffer {uri!r}: {'empty' if st.st_size == 0 else f'{st.st_size} bytes'}, shorter than "
+                                f"the {declared} bytes the glTF declares (byteLength)", path=source)
     if max_file_mb and total > max_file_mb * 2**20:
         from ..errors import LimitError
         from ..limits import _how_to_raise
 
-        raise LimitError(f"{source}: its external buffers are {total / 2**20:.4g} MiB, over the limit of {max_file_mb:g} "
-                         f"MiB; {_how_to_raise('max_file_mb')}")
+        largest = ", ".join(f"{uri!r} {n / 2**20:.4g} MiB" for n, uri in sorted(sizes, reverse=True)[:3])
+        raise LimitError(f"{source}: its external buffers are {total / 2**20:.4g} MiB ({largest}), over the limit of "
+                         f"{max_file_mb:g} MiB; {_how_to_raise('max_file_mb')}")
 
 
 def _load(path: Path, fmt: str, max_file_mb: float | None = None) -> tuple[np.ndarray, np.ndarray, str | None, list[str]]:
@@ -447,7 +455,10 @@ def _load(path: Path, fmt: str, max_file_mb: float | None = None) -> tuple[np.nd
             _unpacked_check(data, source, max_file_mb)
         file_obj = io.BytesIO(data)
     try:
-        scene = trimesh.load_scene(file_obj, file_type=fmt, process=False)
+        # glTF materials are never used, and loading them decodes every texture: a small
+        # GLB can hold a PNG that decodes to gigabytes (issue 20's decompression bound)
+        extra = {"skip_materials": True} if fmt in ("glb", "gltf") else {}
+        scene = trimesh.load_scene(file_obj, file_type=fmt, process=False, **extra)
         geoms = scene.dump()
     except ReadError:
         raise

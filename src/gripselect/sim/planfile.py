@@ -46,18 +46,16 @@ class PlanGrasp:
 
 def read_plan_file(path: str | Path) -> dict:
     """The plan document; :class:`PlanFileError` unless it is a ``gripselect.plan/1`` file."""
-    p = Path(path)
-    if not p.exists():
+    import os
+
+    from ..gate import read_bounded
+
+    if not os.path.lexists(path):
         raise PlanFileError(f"{path}: no such plan file")
-    if p.is_dir():
-        raise PlanFileError(f"{path}: this is a folder, not a plan file")
-    if not p.is_file():
-        raise PlanFileError(f"{path}: is not a regular file (a pipe or a device); give the plan's JSON file")
+    # the input gate: a regular file (a link loop, a pipe, a device named as such), read
+    # with a bound: a plan file is a few MB at most
+    raw = read_bounded(path, PLAN_FILE_MAX_BYTES, "plan file", PlanFileError)
     try:
-        with open(p, "rb") as fh:  # bounded: a plan file is a few MB at most
-            raw = fh.read(PLAN_FILE_MAX_BYTES + 1)
-        if len(raw) > PLAN_FILE_MAX_BYTES:
-            raise PlanFileError(f"{path}: more than {PLAN_FILE_MAX_BYTES >> 20} MiB; not a plan file")
         doc = json.loads(raw.decode("utf-8"))
     except RecursionError:
         raise PlanFileError(f"{path}: the JSON is nested too deeply; not a plan file") from None
