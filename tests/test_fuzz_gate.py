@@ -111,7 +111,7 @@ LIMIT_BYTES = {"part": MAX_MB << 20, "gltf-buffer": MAX_MB << 20, "gripper": 4 <
 
 @st.composite
 def hostile_case(draw):
-    place = draw(st.sampled_from(sorted(PLACES)))
+    place = draw(st.sampled_from(["part"] * 3 + sorted(PLACES)))  # the part: 12 readers
     name, kinds, _ = PLACES[place]
     suffix = None
     if place == "part":
@@ -489,4 +489,233 @@ FOUND = {
 @pytest.mark.parametrize("label", sorted(FOUND))
 def test_what_the_gate_fuzzer_found(tmp_path, cube_files, base_rss, label):
     check_hostile(tmp_path, cube_files, base_rss, FOUND[label])
+
+
+
+# ===================================================================== the API with wrong types
+
+
+class _Opaque:
+    """An object of no type gripselect knows."""
+
+    def __repr__(self):
+        return "<opaque>"
+
+
+@pytest.fixture(scope="module")
+def hostile_values(tmp_path_factory):
+    """(label, value) pairs: wrong types, out-of-range numbers, junk containers, devices in
+    the wrong slot, a folder."""
+    from gripselect.batch import Settings, WorkerLimits
+    from gripselect.devices import load_gripper, load_setup, load_vise
+    from gripselect.limits import Limits
+    from gripselect.poses import GraspOptions
+    from gripselect.readers import read_part
+    from gripselect.tolerances import DEFAULT_TOLERANCES
+
+    folder = tmp_path_factory.mktemp("a-folder")
+    setup_file = folder / "cell.toml"
+    setup_file.write_text('gripper = "cdws-gripper"\nvise = "cdws-vise"\n')
+    values = [
+        ("None", None), ("True", True), ("False", False), ("0", 0), ("1", 1), ("-1", -1), ("2**64", 2**64),
+        ("-2**100", -(2**100)), ("10**400", 10**400), ("nan", math.nan), ("inf", math.inf), ("-inf", -math.inf),
+        ("-1.0", -1.0), ("0.0", 0.0), ("1e308", 1e308), ("1e-320", 1e-320), ("1j", 1j), ("''", ""), ("' '", " "),
+        ("'x'*10000", "x" * 10000), ("NUL", "\0"), ("'f4\\n'", "f4\n"), ("b'f4'", b"f4"), ("b''", b""),
+        ("[]", []), ("[None]", [None]), ("[1, 'a']", [1, "a"]), ("()", ()), ("(1, 2, 3)", (1, 2, 3)),
+        ("(nan, 0, 0)", (math.nan, 0.0, 0.0)), ("{}", {}), ("{'a': 1}", {"a": 1}), ("{1, 2}", {1, 2}),
+        ("object()", object()), ("opaque", _Opaque()), ("Ellipsis", ...),
+        ("a lambda", lambda *a, **k: None), ("int type", int),
+        ("folder Path", folder), ("folder str", str(folder)),
+        ("a Vise", load_vise("cdws-vise")), ("a Gripper", load_gripper("cdws-gripper")),
+        ("a Setup", load_setup(setup_file)), ("Tolerances", DEFAULT_TOLERANCES), ("GraspOptions", GraspOptions()),
+        ("Limits", Limits()), ("WorkerLimits", WorkerLimits()), ("Settings", Settings(gripper="cdws-gripper")),
+        ("a Part", read_part(CUBE)),
+    ]
+    return values
+
+
+#: entry point → the arguments a hostile value may replace
+API_ARGS = {
+    "plan": ["part", "gripper", "vise", "setup", "rest_on", "expose", "scoring", "units", "solid", "tolerances",
+             "geometry", "grasp_options", "stable", "material", "density", "limits", "posing", "handover",
+             "handover_clearance", "min_contact_width", "suggest", "progress"],
+    "task": ["part", "command", "gripper", "vise", "setup", "rest_on", "scoring", "units", "solid", "tolerances",
+             "grasp_options", "material", "density", "limits", "handover_clearance", "vise_at", "regrasp"],
+    "read_part": ["path", "units", "solid", "tolerances", "limits"],
+    "Settings": ["gripper", "vise", "setup", "rest_on", "expose", "scoring", "units", "material", "density",
+                 "approach_step", "table_clearance", "geometry", "posing", "handover", "handover_clearance",
+                 "min_contact_width", "max_faces", "max_file_mb"],
+    # scheduler: a string would be an address dask connects to; only the types are fuzzed
+    "run_batch": ["inputs", "output", "settings", "jobs", "scheduler", "limits", "retry_failed", "progress", "full",
+                  "reports"],
+    "load_gripper": ["source"], "load_vise": ["source"], "load_setup": ["source"],
+    "part_from_object": ["obj", "units", "solid", "name", "tolerances", "limits"],
+    "GraspOptions": ["approach_step_deg", "table_clearance", "contact_gap", "approach_clearance", "max_poses"],
+    "Limits": ["max_faces", "max_triangles", "max_file_mb"],
+}
+#: words a UsageError may use for an argument besides its name (the CLI option it mirrors)
+ALIASES = {"units": ["--units"], "jobs": ["--jobs"], "solid": ["--solid"], "density": ["--density"],
+           "approach_step_deg": ["--approach-step"], "table_clearance": ["--table-clearance"],
+           "max_faces": ["--max-faces"], "max_triangles": ["--max-triangles"], "max_file_mb": ["--max-file-mb"],
+           "handover": ["handover"], "posing": ["posing"], "scoring": ["scoring"], "material": ["material"],
+           "command": ["task"]}
+
+
+def _call(entry: str, arg: str, value, tmp: Path):
+    """Call ``entry`` with its fast, valid base arguments and ``arg`` = ``value``."""
+    import gripselect
+    from gripselect.batch import Settings, run_batch
+    from gripselect.devices import load_gripper, load_setup, load_vise
+    from gripselect.limits import Limits
+    from gripselect.poses import GraspOptions
+    from gripselect.readers import part_from_object, read_part
+
+    if entry == "plan":
+        kw = dict(part=CUBE, gripper="cdws-gripper", vise="cdws-vise", rest_on="f4", geometry=False)
+        kw[arg] = value
+        return gripselect.plan(kw.pop("part"), **kw)
+    if entry == "task":
+        kw = dict(part=CUBE, command=TASK, gripper="cdws-gripper", vise="cdws-vise", rest_on="f4")
+        kw[arg] = value
+        return gripselect.task(kw.pop("part"), kw.pop("command"), **kw)
+    if entry == "read_part":
+        kw = dict(path=CUBE)
+        kw[arg] = value
+        return read_part(kw.pop("path"), **kw)
+    if entry == "Settings":
+        s = Settings(**{"gripper": "cdws-gripper", arg: value})
+        return s.validate()
+    if entry == "run_batch":
+        kw = dict(inputs=[str(CUBE)], output=tmp / "out.jsonl",
+                  settings=Settings(gripper="cdws-gripper", rest_on="f4", geometry=False), jobs=1, progress=False)
+        kw[arg] = value
+        if arg == "inputs" and isinstance(value, (str, os.PathLike)) and os.path.isdir(value):
+            return None  # a folder of inputs is valid: it would be searched, and this one is empty
+        return run_batch(kw.pop("inputs"), kw.pop("output"), kw.pop("settings"), **kw)
+    if entry in ("load_gripper", "load_vise", "load_setup"):
+        return {"load_gripper": load_gripper, "load_vise": load_vise, "load_setup": load_setup}[entry](value)
+    if entry == "part_from_object":
+        import trimesh
+
+        kw = dict(obj=trimesh.creation.box(extents=(10, 10, 10)))
+        kw[arg] = value
+        return part_from_object(kw.pop("obj"), **kw)
+    if entry == "GraspOptions":
+        return GraspOptions(**{arg: value})
+    if entry == "Limits":
+        return Limits(**{arg: value})
+    raise AssertionError(entry)
+
+
+#: the entry points drawn, the main ones more often
+_ENTRIES = ["plan"] * 4 + ["task"] * 2 + ["read_part"] * 2 + ["Settings"] * 2 + ["run_batch"] * 2 + sorted(
+    set(API_ARGS) - {"plan", "task", "read_part", "Settings", "run_batch"})
+
+
+@st.composite
+def api_case(draw, n_values: int):
+    entry = draw(st.sampled_from(_ENTRIES))
+    arg = draw(st.sampled_from(API_ARGS[entry]))
+    return entry, arg, draw(st.integers(0, n_values - 1))
+
+
+def check_api(entry: str, arg: str, label: str, value, tmp: Path):
+    """Call, apply the oracle; return the GripselectError raised, or the call's result."""
+    from gripselect.errors import GripselectError, UsageError
+
+    if entry == "run_batch" and arg == "scheduler" and isinstance(value, str):
+        value = None if not value.strip() else 3  # never an address: see API_ARGS
+    if arg == "progress" and callable(value) and not isinstance(value, bool):
+        return None  # a progress callback that raises is the caller's exception: not fuzzed
+    target = f"api:{entry}"
+    call = f"{entry}({arg}={label})"
+    cwd = os.getcwd()
+    os.chdir(tmp)  # a relative junk path (' ', 'f4\n') that is created lands in the test's folder
+    try:
+        with time_limit(IN_PROCESS_S, call):
+            result = _call(entry, arg, value, tmp)
+    except GripselectError as exc:
+        STATS[target][type(exc).__name__] += 1
+        if type(exc) is UsageError:  # names the argument, or shows the value it refuses
+            words = [arg, *ALIASES.get(arg, [])]
+            if isinstance(value, (str, os.PathLike)) and os.fspath(value).strip():
+                words.append(os.fspath(value).strip()[:200])
+            if not any(w in str(exc) for w in words) and repr(value)[:200] not in str(exc):
+                STATS[target]["FAILED"] += 1
+                raise AssertionError(f"{call}: the UsageError does not name {arg!r}: {exc}") from None
+        return exc
+    except Hang:
+        STATS[target]["FAILED"] += 1
+        raise
+    except BaseException as exc:
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        STATS[target]["FAILED"] += 1
+        raise AssertionError(f"{call}: {type(exc).__name__} (not a GripselectError): {exc}") from exc
+    finally:
+        os.chdir(cwd)
+    STATS[target]["returned"] += 1
+    return result
+
+
+@settings_for(100, 0.5)
+@given(data=st.data())
+def test_fuzz_api_types(tmp_path_factory, hostile_values, data):
+    entry, arg, i = data.draw(api_case(len(hostile_values)))
+    label, value = hostile_values[i]
+    check_api(entry, arg, label, value, tmp_path_factory.mktemp("api", numbered=True))
+
+
+#: (entry, argument, the value) the API fuzzer found ending in a bare exception (or, for
+#: rest_on, a crash where the value is valid); each is now a GripselectError naming it
+FOUND_API = [
+    ("plan", "rest_on", (0, 0, -1)),  # 3 numbers, as documented: was AttributeError 'tuple' … 'strip'
+    ("plan", "rest_on", (math.nan, 0.0, 0.0)),
+    ("plan", "density", 10**400),  # OverflowError: int too large to convert to float
+    ("plan", "handover_clearance", 10**400),
+    ("plan", "gripper", "x" * 10000),  # OSError: File name too long
+    ("task", "part", 3),  # TypeError from Path()
+    ("task", "command", 3),  # "task: empty task": the value never named (see _FOUND_SAYS)
+    ("task", "tolerances", None),  # AttributeError
+    ("read_part", "path", None),
+    ("read_part", "tolerances", 1.0),
+    ("load_setup", "source", 3),
+    ("load_gripper", "source", "x" * 10000),
+    ("part_from_object", "units", [None]),  # TypeError: unhashable type
+    ("part_from_object", "tolerances", None),
+    ("GraspOptions", "table_clearance", 10**400),
+    ("Limits", "max_faces", 10**400),
+    ("Settings", "gripper", 3),
+    ("Settings", "vise", []),  # TypeError: unhashable type
+    ("Settings", "setup", 3),
+    ("Settings", "min_contact_width", 10**400),
+    ("run_batch", "inputs", []),  # "no part files found in " (nothing named)
+    ("run_batch", "output", "o\0.jsonl"),  # ValueError: embedded null byte
+    ("run_batch", "output", "x" * 10000),
+    ("run_batch", "reports", "r\0"),
+    ("run_batch", "scheduler", 3),  # handed to dask's Client (see _FOUND_SAYS)
+    ("run_batch", "jobs", "2"),  # TypeError: '<' not supported
+]
+
+
+#: what the message must say where the oracle's "names the argument" held before the fix
+_FOUND_SAYS = {("task", "command"): r"^command: expected a task .* found 3 \(int\)$",
+               ("run_batch", "scheduler"): r"^scheduler: expected a dask scheduler address"}
+
+
+@pytest.mark.parametrize("entry,arg,value", FOUND_API, ids=lambda v: repr(v)[:24])
+def test_what_the_api_fuzzer_found(tmp_path, entry, arg, value):
+    from gripselect.errors import GripselectError
+
+    out = check_api(entry, arg, repr(value)[:40], value, tmp_path)
+    if entry == "plan" and value == (0, 0, -1):  # the direction as numbers plans as the same direction in text
+        same = _call("plan", "rest_on", "0,0,-1", tmp_path)
+        import numpy as np
+
+        assert np.allclose(out.placement.down, same.placement.down) and out.placement.faces == same.placement.faces
+        assert out.selection.status == same.selection.status
+    else:
+        assert isinstance(out, GripselectError), out
+        if (entry, arg) in _FOUND_SAYS:
+            assert re.search(_FOUND_SAYS[entry, arg], str(out)), str(out)
 

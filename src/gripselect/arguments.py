@@ -14,7 +14,7 @@ from typing import Any
 
 from .errors import UsageError
 
-__all__ = ["check_plan_arguments", "number", "one_or_many"]
+__all__ = ["check_plan_arguments", "number", "one_or_many", "path_argument", "tolerances_argument", "rest_on_argument"]
 
 
 def _kind(value: Any) -> str:
@@ -46,7 +46,11 @@ def number(name: str, value, *, low: float | None = None, high: float | None = N
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise UsageError(f"{name}: expected a number{(' in ' + unit) if unit else ''}, found {_kind(value)}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond any float (10**400)
+        v = math.inf
+    shown = value if isinstance(value, float) or abs(value) < 10**30 else f"an integer of {len(str(abs(value)))} digits"
     bad = not math.isfinite(v) or (low is not None and (v <= low if low_open else v < low)) or (high is not None and v > high)
     if bad:
         rng = []
@@ -55,8 +59,37 @@ def number(name: str, value, *, low: float | None = None, high: float | None = N
         if high is not None:
             rng.append(f"at most {high:g}")
         raise UsageError(f"{name}: expected a finite number{(' in ' + unit) if unit else ''}"
-                         f"{(', ' + ' and '.join(rng)) if rng else ''}, found {value!r}")
+                         f"{(', ' + ' and '.join(rng)) if rng else ''}, found {shown!r}")
     return v
+
+
+def path_argument(name: str, value, what: str = "the path of a part file") -> None:
+    """UsageError unless ``value`` is a path (a str or an os.PathLike) without a NUL character."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise UsageError(f"{name}: expected {what}, found {_kind(value)}")
+    try:
+        text = os.fspath(value)
+    except TypeError:
+        raise UsageError(f"{name}: expected {what}, found {_kind(value)}") from None
+    if not isinstance(text, str):
+        raise UsageError(f"{name}: expected {what} (a str), found {_kind(value)}")
+    if "\0" in text:
+        raise UsageError(f"{name}: expected {what}, found a path with a NUL character: {text!r}")
+
+
+def tolerances_argument(name: str, value) -> None:
+    from .tolerances import Tolerances
+
+    if not isinstance(value, Tolerances):
+        raise UsageError(f"{name}: expected a Tolerances (gripselect.tolerances.DEFAULT_TOLERANCES), found {_kind(value)}")
+
+
+def rest_on_argument(value):
+    """``rest_on`` as the planner takes it: None, a string, or 3 finite numbers as 'x,y,z'."""
+    if value is None or isinstance(value, str):
+        return value
+    vals = [number("rest_on", x, allow_none=False) for x in value]  # check_plan_arguments checked the shape
+    return ",".join(repr(v) for v in vals)
 
 
 def _path_or_name(name: str, value, what: str, cls) -> None:
@@ -89,9 +122,7 @@ def check_plan_arguments(*, gripper, vise, setup, rest_on, scoring, units, solid
         raise UsageError(f"units: expected a length unit name like 'mm' or 'in', found {_kind(units)}")
     if solid is not None and (isinstance(solid, bool) or not isinstance(solid, int) or solid < 1):
         raise UsageError(f"solid: expected a solid number 1, 2, …, found {_kind(solid)}")
-    if not isinstance(tolerances, Tolerances):
-        raise UsageError(f"tolerances: expected a Tolerances (gripselect.tolerances.DEFAULT_TOLERANCES), found "
-                         f"{_kind(tolerances)}")
+    tolerances_argument("tolerances", tolerances)
     for flag, value in (("geometry", geometry), ("suggest", suggest)):
         if not isinstance(value, bool):
             raise UsageError(f"{flag}: expected True or False, found {_kind(value)}")

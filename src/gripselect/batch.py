@@ -126,12 +126,12 @@ class Settings:
         from .arguments import one_or_many
 
         object.__setattr__(self, "expose", one_or_many("Settings.expose", self.expose))
-        for name in ("gripper", "vise"):
+        # paths made absolute; a value of another type is left for validate() to name
+        for name in ("gripper", "vise", "setup"):
             value = getattr(self, name)
-            if value is not None and _is_path_like(value) and Path(value).exists():
+            if (isinstance(value, (str, os.PathLike)) and "\0" not in os.fspath(value)
+                    and (name == "setup" or _is_path_like(value)) and os.path.exists(value)):
                 object.__setattr__(self, name, str(Path(value).resolve()))
-        if self.setup is not None and Path(self.setup).exists():
-            object.__setattr__(self, "setup", str(Path(self.setup).resolve()))
 
     def to_dict(self) -> dict:
         """The options as given (JSON-able); a record's ``options``."""
@@ -174,8 +174,13 @@ class Settings:
         for name in ("handover_clearance", "min_contact_width"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                      or not math.isfinite(value) or value < 0):
-                raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
+                                      or not 0 <= value <= 1e9 or (isinstance(value, float) and math.isnan(value))):
+                shown = value if not isinstance(value, int) or abs(value) < 10**30 else "a huge integer"
+                raise UsageError(f"{name} must be a finite length in mm, at least 0 (and at most 1e9), found {shown!r}")
+        for name in ("max_faces", "max_file_mb"):  # checked as Limits checks them
+            from .limits import Limits
+
+            Limits(**{name: getattr(self, name)})
         if self.material is not None and self.material not in MATERIALS:
             raise UsageError(f"unknown material {self.material!r}; known: {', '.join(sorted(MATERIALS))}")
         if self.density is not None and not (0 < self.density <= 30000):
@@ -210,10 +215,10 @@ class Settings:
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _is_path_like(value: str) -> bool:
+def _is_path_like(value) -> bool:
     from .devices import builtin_devices
 
-    return value not in builtin_devices()
+    return os.fspath(value) not in builtin_devices()
 
 
 def _device_data(dev) -> dict | None:
@@ -1046,6 +1051,42 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
     return rec
 
 
+def _check_batch_arguments(inputs, output, jobs, scheduler, limits, retry_failed, progress, full, reports) -> None:
+    """UsageError for an argument of :func:`run_batch` of the wrong type, naming it (a
+    scheduler that is not an address string is never handed to dask)."""
+    from .arguments import _kind, number
+
+    from .arguments import path_argument
+
+    if isinstance(inputs, (bytes, str, os.PathLike)) or not hasattr(inputs, "__iter__"):
+        raise UsageError(f"inputs: expected a part file or folder, or a list of them, found {_kind(inputs)}")
+    items = list(inputs)
+    if not items:
+        raise UsageError("inputs: no part files or folders given")
+    for x in items:
+        path_argument("inputs", x, "paths of part files or folders")
+    path_argument("output", output, "the path of a .jsonl file for the records")
+    if not os.fspath(output).strip():
+        raise UsageError(f"output: expected the path of a .jsonl file for the records, found {output!r}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int)):
+        raise UsageError(f"jobs: expected a whole number of worker processes (at least 1), found {_kind(jobs)}")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise UsageError(f"scheduler: expected a dask scheduler address like 'tcp://host:8786', found {_kind(scheduler)}")
+    if not isinstance(limits, WorkerLimits):
+        raise UsageError(f"limits: expected a gripselect.batch.WorkerLimits, found {_kind(limits)}")
+    number("limits.timeout_s (--timeout)", limits.timeout_s, low=0.0, unit="s", low_open=True)
+    number("limits.memory_mb (--memory-limit)", limits.memory_mb, low=0.0, unit="MiB", low_open=True)
+    for name, value in (("retry_failed", retry_failed), ("full", full)):
+        if not isinstance(value, bool):
+            raise UsageError(f"{name}: expected True or False, found {_kind(value)}")
+    if not isinstance(progress, bool) and not callable(progress):
+        raise UsageError(f"progress: expected True, False or a function taking each record, found {_kind(progress)}")
+    if reports is not None:
+        path_argument("reports", reports, "the path of a folder")
+        if not os.fspath(reports).strip():  # '' would be the current folder
+            raise UsageError(f"reports: expected the path of a folder, found {reports!r}")
+
+
 def run_batch(
     inputs: Sequence[str | Path],
     output: str | Path,
@@ -1084,6 +1125,9 @@ def run_batch(
         raise UsageError(f"settings: expected a gripselect.batch.Settings, found {settings!r} ({type(settings).__name__})")
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one file or folder, not its characters
+    elif isinstance(inputs, Mapping):
+        raise UsageError(f"inputs: expected a part file or folder, or a list of them, found a {type(inputs).__name__}")
+    _check_batch_arguments(inputs, output, jobs, scheduler, limits, retry_failed, progress, full, reports)
     loaded = settings.validate()
     digest = settings.digest(loaded)
     paths = discover(inputs)
@@ -1106,7 +1150,10 @@ def run_batch(
             raise UsageError(f"--reports {reports}: cannot create the folder ({exc.strerror or exc})") from None
         stems = Counter(p.stem for p in paths)
     out_path = Path(output)
-    _check_output(out_path, paths)
+    try:
+        _check_output(out_path, paths)
+    except OSError as exc:  # a name too long, a folder we may not search
+        raise UsageError(f"-o {output}: cannot use this path ({exc.strerror or exc})") from None
     out = _Output(out_path)
     try:
         done, malformed = load_done(out_path, retry_failed=retry_failed)

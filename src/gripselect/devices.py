@@ -702,8 +702,15 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
         is missing or not TOML, or a field that is missing, unknown or out of range
         (the message names the file and the field).
     """
-    spec_s = str(spec)
     builtins = builtin_devices()
+    if not isinstance(spec, (str, os.PathLike)):
+        from .arguments import _kind
+
+        raise DeviceError(f"expected a built-in device name ({', '.join(builtins)}) or the path of a device file, found "
+                          f"{_kind(spec)}")
+    spec_s = os.fspath(spec) if not isinstance(spec, str) else spec
+    if not isinstance(spec_s, str) or "\0" in spec_s:
+        raise DeviceError(f"expected a built-in device name or the path of a device file, found {spec!r}")
     if not spec_s.strip():
         raise DeviceError(f"expected a built-in device name ({', '.join(builtins)}) or a device file, found an empty name")
     if spec_s in builtins:
@@ -712,7 +719,7 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
         path = Path(spec_s)
         if base is not None and not path.is_absolute():
             path = base / path
-        if not path.exists() and not os.path.islink(path):  # (a link loop is named by the gate)
+        if not os.path.lexists(path):  # (a link loop or a dangling link is named by the gate)
             from .suggest import did_you_mean
 
             raise DeviceError(
@@ -842,8 +849,12 @@ def load_setup(path: str | Path) -> Setup:
     DeviceError
         for a missing file, a bad field, or a device that cannot be loaded.
     """
+    if not isinstance(path, (str, os.PathLike)) or "\0" in os.fspath(path):
+        from .arguments import _kind
+
+        raise DeviceError(f"expected the path of a setup file, found {_kind(path)}")
     p = Path(path)
-    if not p.exists() and not os.path.islink(p):
+    if not os.path.lexists(p):
         raise DeviceError(f"{path}: no such setup file")
     data = _read_toml(p)
     src = str(p)

@@ -81,8 +81,10 @@ class Limits:
             value = getattr(self, f.name)
             if value is None:
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise UsageError(f"Limits.{f.name} must be a number ≥ 0 (0 = no limit), found {value!r}")
+            if (isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0
+                    or (isinstance(value, float) and not math.isfinite(value)) or value > 1e15):
+                raise UsageError(f"Limits.{f.name} must be a number ≥ 0 (0 = no limit), found "
+                                 f"{value if not isinstance(value, int) or value < 10**30 else 'a huge integer'!r}")
             if f.name != "max_file_mb" and int(value) != value:
                 raise UsageError(f"Limits.{f.name} must be a whole number, found {value!r}")
 

@@ -423,11 +423,12 @@ def plan(
     """
     from .devices import load_setup
 
-    from .arguments import check_plan_arguments, number, one_or_many
+    from .arguments import check_plan_arguments, number, one_or_many, rest_on_argument
 
     check_plan_arguments(gripper=gripper, vise=vise, setup=setup, rest_on=rest_on, scoring=scoring, units=units,
                          solid=solid, tolerances=tolerances, geometry=geometry, grasp_options=grasp_options,
                          material=material, posing=posing, suggest=suggest)
+    rest_on = rest_on_argument(rest_on)
     expose = one_or_many("expose", expose)
     density = number("density", density, low=0.0, high=30000.0, unit="kg/m³", low_open=True)
     if progress is not None and not callable(progress):
@@ -445,8 +446,9 @@ def plan(
         raise UsageError(f"unknown handover {handover!r}; choose one of {', '.join(HANDOVER_MODES)}")
     for name, value in (("handover_clearance", handover_clearance), ("min_contact_width", min_contact_width)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                  or not math.isfinite(value) or value < 0):
-            raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
+                                  or not 0 <= value <= 1e9 or (isinstance(value, float) and math.isnan(value))):
+            shown = value if not isinstance(value, int) or abs(value) < 10**30 else "a huge integer"
+            raise UsageError(f"{name} must be a finite length in mm, at least 0 (and at most 1e9), found {shown!r}")
     if isinstance(setup, (str, Path)):
         setup = load_setup(setup)
     base = setup or Setup(gripper=None, vise=None)

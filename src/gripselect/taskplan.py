@@ -358,11 +358,15 @@ def task(
     from .planner import plan as run_plan
     from .poses import GraspOptions
 
+    from .arguments import path_argument, tolerances_argument
+
+    tolerances_argument("tolerances", tolerances)
     spec = task_spec(command)
     source_name = None
     if not hasattr(part, "faces"):
         from .readers import read_part
 
+        path_argument("part", part, "a Part or the path of a part file")
         source_name = str(part)
         part = read_part(part, units=units, solid=solid, tolerances=tolerances, limits=limits)
     else:

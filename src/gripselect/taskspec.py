@@ -208,9 +208,16 @@ def load_task_file(path: str | Path) -> TaskSpec:
 
 def task_spec(task) -> TaskSpec:
     """A TaskSpec from a spec, a command string or a task-file path (``.toml``)."""
+    import os
+
     if isinstance(task, TaskSpec):
         return task
-    if isinstance(task, Path) or (isinstance(task, str) and task.strip().lower().endswith(".toml")):
+    if not isinstance(task, (str, os.PathLike)):
+        from .arguments import _kind
+
+        raise UsageError("command: expected a task like 'TRANSFER part FROM table TO vise FOR deburring S2', a TaskSpec "
+                         f"or the path of a task file (.toml), found {_kind(task)}")
+    if isinstance(task, os.PathLike) or task.strip().lower().endswith(".toml"):
         return load_task_file(task)
     return parse_task(task)
 

@@ -74,6 +74,10 @@ def read_part(
         :class:`~gripselect.limits.Limits`); None: from the ``GRIPSELECT_MAX_*``
         environment variables, else the defaults.  Over a limit: LimitError.
     """
+    from ..arguments import path_argument, tolerances_argument
+
+    path_argument("path", path)
+    tolerances_argument("tolerances", tolerances)
     fmt = format_of(path)
     p = Path(path)
     if units is not None and (not isinstance(units, str) or not units.strip()):
@@ -153,8 +157,14 @@ def part_from_object(
     """
     import time
 
+    from ..arguments import tolerances_argument
     from ..errors import UsageError
 
+    if units is not None and (not isinstance(units, str) or not units.strip()):
+        raise UsageError(f"units: expected a length unit name like 'mm' or 'in', found {units!r} ({type(units).__name__})")
+    if name is not None and not isinstance(name, str):
+        raise UsageError(f"name: expected the part's name (a string), found {name!r} ({type(name).__name__})")
+    tolerances_argument("tolerances", tolerances)
     lim = resolve_limits(limits)
     max_faces = lim.active("max_faces")
     shape = _ocp_shape(obj)
