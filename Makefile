@@ -1,7 +1,7 @@
 # gripselect: two commands on a fresh machine with Python >= 3.11 and make.
 #   make demo   creates .venv, installs, runs the thesis cube trial, writes out/
 #   make test   creates/updates .venv, runs the whole test suite
-#   make fuzz   a longer fuzzing run (FUZZ_EXAMPLES=2000 inputs per target)
+#   make fuzz   a longer fuzzing run (FUZZ_EXAMPLES=2000 inputs per target), the input gate's targets too
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -23,11 +23,12 @@ test: postgresql
 	$(BIN)/python -m pytest -q
 
 # a longer fuzzing run: FUZZ_EXAMPLES inputs per target (fewer for the slow CAD targets,
-# see tests/fuzzkit.py), random rather than the CI's fixed examples; inputs that fail
+# see tests/fuzzkit.py), random rather than the CI's fixed examples; with the input gate's
+# targets (tests/test_fuzz_gate.py: hostile files everywhere, the API with wrong types); inputs that fail
 # are also written to build/fuzz-failures/ (minimise them into tests/fuzz_corpus/)
 FUZZ_EXAMPLES ?= 2000
 fuzz: $(STAMP)
-	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) FUZZ_SAVE_DIR=build/fuzz-failures $(BIN)/python -m pytest -q tests/test_fuzz.py -p no:cacheprovider
+	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) FUZZ_SAVE_DIR=build/fuzz-failures $(BIN)/python -m pytest -q tests/test_fuzz.py tests/test_fuzz_gate.py -p no:cacheprovider
 
 # headless Chromium for the HTML report's browser tests (they skip, saying so, without it):
 # installed with apt-get when it is missing and we are root; never fails the build
