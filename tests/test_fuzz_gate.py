@@ -5,16 +5,18 @@ Targets (hypothesis tests with small fixed CI budgets; ``make fuzz`` runs
 ``FUZZ_EXAMPLES`` × a share per target, see tests/fuzzkit.py):
 
 - ``test_fuzz_hostile_file``: a strategy picks the place a file enters — the part (with
-  every reader's suffix), a gripper device file (``-g``, also for ``verify`` and
-  ``task``), a vise device file (``-V``), a ``--setup`` file, the plan file of
-  ``verify``, a glTF part's external buffer or image, the ``--task`` file of ``task``,
-  the task plan of ``verify --task``, the records file of ``summary`` — and a hostile
+  every reader's suffix; for ``plan``, ``inspect``, ``verify``, ``task`` and ``batch``),
+  a gripper device file (``-g``, also for ``verify`` and ``task``), a vise device file
+  (``-V``), a ``--setup`` file, the plan file of ``verify``, a glTF part's external
+  buffer or image, the ``--task`` file of ``task``, the task plan of ``verify --task``,
+  the records file of ``summary``, an existing ``batch -o`` — and a hostile
   object made there at test time: a FIFO, a link to /dev/zero or /dev/urandom, a
   folder, a link loop, a dangling link, an empty file, brackets nested 10⁴…10⁵ deep,
   a sparse file past the size limit, a 3MF that unpacks past ``--max-file-mb``, a GLB
   whose PNG texture decodes past it.  The CLI runs on it (``plan`` / ``inspect`` /
-  ``verify`` / ``task`` / ``summary`` as fits the place).  Oracle: exit 2; the output
-  names the file; it says what is wrong (the gate's words for the kind); no traceback;
+  ``verify`` / ``task`` / ``summary`` / ``batch`` as fits the place).  Oracle: exit 2
+  (``batch`` of a hostile part: exit 0 and one ``error`` record); the output (the
+  record's error) names the file; it says what is wrong (the gate's words for the kind); no traceback;
   done within a few seconds; a bomb is refused without unpacking it (the child's peak
   memory).  FIFOs, device links and bombs run in a subprocess with a timeout (an open
   FIFO or an unbounded read would hang or fill memory in C code, where no alarm
@@ -75,6 +77,12 @@ SAYS = {
     "big": r"MiB",
     "bomb": r"unpacks to|decodes to",
 }
+#: where a place has its own words for a kind (None: any clear refusal)
+SAYS_AT = {
+    ("batch-output", "big"): r"is not a batch's JSONL records",  # a big file is refused for what it holds
+    ("batch-output", "deep"): r"is not a batch's JSONL records",
+    ("part:batch", "directory"): None,  # a folder is searched for parts: "no part files found in …"
+}
 #: kinds run in a subprocess: if the gate let them through, the read would block or fill
 #: memory where no alarm reaches
 SUBPROCESS_KINDS = {"fifo", "dev-zero", "dev-urandom", "bomb"}
@@ -102,16 +110,22 @@ PLACES = {
                                 "deep", "big"], "json"),
     "summary": ("out.jsonl", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "dangling-link", "empty",
                               "deep"], "jsonl"),
+    # batch -o: read when it exists (to resume), then appended to; an empty file or a
+    # dangling link is a new output, so neither is hostile here
+    "batch-output": ("records.jsonl", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "deep", "big"],
+                     "jsonl"),
 }
 
 #: the largest file read at each place (bytes): a "big" case is a sparse file one MiB over
 LIMIT_BYTES = {"part": MAX_MB << 20, "gltf-buffer": MAX_MB << 20, "gripper": 4 << 20, "vise": 4 << 20,
-               "setup": 4 << 20, "task-file": 1 << 20, "plan-file": 256 << 20, "task-plan": 256 << 20}
+               "setup": 4 << 20, "task-file": 1 << 20, "plan-file": 256 << 20, "task-plan": 256 << 20,
+               "batch-output": 4 << 20}
 
 
 @st.composite
 def hostile_case(draw):
-    place = draw(st.sampled_from(["part"] * 3 + sorted(PLACES)))  # the part: 12 readers
+    # the part more often (12 readers); repeats last: hypothesis favours the first elements
+    place = draw(st.sampled_from(sorted(PLACES) + ["part"] * 2))
     name, kinds, _ = PLACES[place]
     suffix = None
     if place == "part":
@@ -123,7 +137,7 @@ def hostile_case(draw):
     bomb_mb = draw(st.integers(48, 128)) if kind == "bomb" else 0
     command = None
     if place == "part":
-        command = draw(st.sampled_from(["plan", "inspect", "verify", "task"]))
+        command = draw(st.sampled_from(["plan", "inspect", "verify", "task", "batch"]))
     elif place == "gripper":
         command = draw(st.sampled_from(["plan", "verify", "task"]))
     elif place == "setup":
@@ -287,7 +301,9 @@ def _command(case: dict, d: Path, valid: dict) -> tuple[list[str], Path, list[st
         args = {"plan": ["plan", str(target), *DEVICES, "--rest-on", "auto"],
                 "inspect": ["inspect", str(target)],
                 "verify": ["verify", str(target), str(valid["plan"])],
-                "task": ["task", str(target), TASK, *DEVICES]}[cmd]
+                "task": ["task", str(target), TASK, *DEVICES],
+                "batch": ["batch", str(target), "-o", str(d / "records.jsonl"), *DEVICES, "--rest-on", "auto",
+                          "--no-progress", "-j", "1", "--timeout", "60"]}[cmd]
         return args + ["--max-file-mb", str(MAX_MB)] if cmd != "verify" else args, target, [str(target), target.name]
     target = d / case["name"]
     names = [str(target), target.name]
@@ -308,6 +324,8 @@ def _command(case: dict, d: Path, valid: dict) -> tuple[list[str], Path, list[st
         args = ["task", str(CUBE), "--task", str(target), *DEVICES]
     elif place == "summary":
         args = ["summary", str(target)]
+    elif place == "batch-output":
+        args = ["batch", str(CUBE), "-o", str(target), "-g", "cdws-gripper", "--rest-on", "f4", "--no-progress", "-j", "1"]
     elif place == "gltf-buffer":
         part = d / "part.gltf"
         data, doc = _box_buffers()
@@ -416,6 +434,24 @@ def base_rss(tmp_path_factory):
     return peaks
 
 
+def _batch_record(records: Path, code: int, output: str, harmless: bool) -> tuple[str, list[str]]:
+    """(the text the oracle reads: the part's record's error, problems so far) after a batch
+    of one hostile part."""
+    problems = [] if code == 0 else [f"batch exit {code}, not 0 (a part that cannot be planned is a record)"]
+    try:
+        recs = [json.loads(line) for line in records.read_text().splitlines() if line.strip()]
+    except (OSError, ValueError) as exc:
+        return output, problems + [f"no records ({exc})"]
+    if len(recs) != 1:
+        return output, problems + [f"{len(recs)} records, not 1"]
+    rec = recs[0]
+    if harmless:
+        return rec.get("error") or rec["path"], problems
+    if rec.get("status") != "error":
+        problems.append(f"record status {rec.get('status')!r}, not error")
+    return f"{rec.get('error')}\n--- batch output:\n{output}", problems
+
+
 def check_hostile(d: Path, cube_files: dict, base_rss: dict, case: dict) -> None:
     """Make the hostile object of ``case`` in the folder ``d``, run the CLI on it, apply the oracle."""
     place, kind = case["place"], case["kind"]
@@ -423,32 +459,38 @@ def check_hostile(d: Path, cube_files: dict, base_rss: dict, case: dict) -> None
     args, target, names = _command(case, d, cube_files)
     fmt = PLACES[place][2] or _PART_FMT.get(case["suffix"] or "", "text")
     _make(kind, target, fmt, case)
-    if kind in SUBPROCESS_KINDS:
-        code, output, seconds, rss = _run_subprocess(args, timeout=max(30.0, 3 * GATE_S))
+    batch = place == "part" and case["command"] == "batch"
+    rss = None
+    if kind in SUBPROCESS_KINDS or batch:  # batch: its worker processes, as on the command line
+        code, output, seconds, rss = _run_subprocess(args, timeout=max(60.0 if batch else 30.0, 3 * GATE_S))
     else:
         code, output, seconds = _run_in_process(args, " ".join(args))
     problems = []
     # a GLB's texture is never decoded (materials are not read), so its "bomb" may read
     # and plan: the oracle there is the peak memory
     harmless = kind == "bomb" and case["suffix"] == ".glb"
-    if code != 2 and not (harmless and code in (0, 1)):
+    if batch and kind != "directory":
+        # batch goes on: the part's record says what is wrong with it (a folder is searched
+        # for parts instead, and an empty one is exit 2)
+        output, problems = _batch_record(d / "records.jsonl", code, output, harmless)
+    elif code != 2 and not (harmless and code in (0, 1)):
         problems.append(f"exit {code}, not 2")
     if "Traceback" in output or "internal error" in output:
         problems.append("a traceback or an internal error")
     if not harmless and not any(n in output for n in names):
         problems.append(f"the output does not name {target.name}")
-    said = SAYS.get(kind)
+    said = SAYS_AT.get(("part:batch" if batch else place, kind), SAYS.get(kind))
     deep_here = kind != "deep" or fmt in ("toml", "json")  # other formats: any clear refusal
     if said and deep_here and not harmless and not re.search(said, output):
         problems.append(f"the output does not say /{said}/")
-    limit = GATE_S + (3.0 if kind in SUBPROCESS_KINDS else 0.0)
+    limit = GATE_S + (3.0 if kind in SUBPROCESS_KINDS else 0.0) + (15.0 if batch else 0.0)  # a pool's start
     if kind not in ("empty", "deep") and seconds > limit:
         problems.append(f"took {seconds:.1f} s (limit {limit:g} s)")
     base = base_rss.get(case["suffix"])
     if kind == "bomb" and rss is not None and base is not None and rss > base + (case["bomb_mb"] << 10) // 2:
         problems.append(f"peak memory {rss >> 10} MiB, against {base >> 10} MiB for a small file: "
                         f"the {case['bomb_mb']} MB bomb was unpacked")
-    STATS["gate:" + place]["FAILED" if problems else f"{kind} exit {code}"] += 1
+    STATS["gate:" + place]["FAILED" if problems else f"{kind} {'batch ' if batch else ''}exit {code}"] += 1
     if problems:
         raise AssertionError(f"{target_name}: gripselect {' '.join(args)}: {'; '.join(problems)}\n--- output:\n"
                              f"{output[-3000:]}")
@@ -483,6 +525,11 @@ FOUND = {
     "gltf-buffer-empty": _case("gltf-buffer", "empty", name="buf.bin", command="inspect"),
     "gltf-buffer-big": _case("gltf-buffer", "big", name="buf.bin", command="inspect"),
     "glb-texture-bomb": _case("part", "bomb", suffix=".glb", command="inspect", bomb_mb=96),
+    "batch-output-deep": _case("batch-output", "deep", depth=20_000, shape="array"),  # was exit 3 (RecursionError)
+    "batch-output-link-loop": _case("batch-output", "link-loop"),
+    "batch-output-fifo": _case("batch-output", "fifo"),
+    "batch-part-link-loop": _case("part", "link-loop", suffix=".step", command="batch"),
+    "batch-part-dev-zero": _case("part", "dev-zero", suffix=".stl", command="batch"),
 }
 
 
@@ -608,8 +655,7 @@ def _call(entry: str, arg: str, value, tmp: Path):
 
 
 #: the entry points drawn, the main ones more often
-_ENTRIES = ["plan"] * 4 + ["task"] * 2 + ["read_part"] * 2 + ["Settings"] * 2 + ["run_batch"] * 2 + sorted(
-    set(API_ARGS) - {"plan", "task", "read_part", "Settings", "run_batch"})
+_ENTRIES = sorted(API_ARGS) + ["plan"] * 3 + ["task", "read_part", "Settings", "run_batch"]  # repeats last
 
 
 @st.composite

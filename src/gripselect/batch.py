@@ -301,6 +301,18 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def _unreadable(display: str, exc: OSError) -> str:
+    """A part that cannot be hashed, in the input gate's words where it has them (a pipe,
+    a device, a folder, a link loop, a dangling link), as ``plan`` says it."""
+    from .gate import check_regular
+
+    try:
+        check_regular(display, "part file", GripselectError)
+    except GripselectError as gate:
+        return str(gate)
+    return f"{display}: cannot read the file ({exc.strerror or exc})"
+
+
 # -- the output file and resuming ------------------------------------------------------------------
 
 
@@ -374,6 +386,8 @@ def _check_output(path: Path, inputs) -> None:
     try:
         target = path.resolve()
     except (OSError, RuntimeError) as exc:
+        if isinstance(exc, RuntimeError) or getattr(exc, "errno", None) == errno.ELOOP:  # Python < 3.13: a loop
+            raise UsageError(f"-o {path}: a symbolic link loop, not a .jsonl file for the records") from None
         raise UsageError(f"-o {path}: cannot resolve the path ({exc})") from None
     for p in inputs:
         try:
@@ -382,9 +396,19 @@ def _check_output(path: Path, inputs) -> None:
             same = False
         if same:
             raise UsageError(f"-o {path} is one of the parts to plan; give a new .jsonl file for the records")
-    if not path.exists():
+    if not os.path.lexists(path):
         return
+    if os.path.islink(path) and not os.path.exists(path):
+        try:
+            os.stat(path)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise UsageError(f"-o {path}: a symbolic link loop, not a .jsonl file for the records") from None
+        return  # a dangling link: the records are written where it points, a new file
     if not path.is_file():
+        from .gate import check_regular
+
+        check_regular(path, ".jsonl file for the records", lambda m: UsageError(f"-o {m}"))
         raise UsageError(f"-o {path} is not a regular file; give a .jsonl file for the records")
     try:
         with open(path, "rb") as fh:
@@ -396,7 +420,7 @@ def _check_output(path: Path, inputs) -> None:
         return  # empty: a new output
     try:
         doc = json.loads(first)
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: brackets nested too deeply
         doc = None
     # a crash in the middle of the first record leaves its start
     cut_short = doc is None and re.match(rb'\s*\{\s*"schema"\s*:\s*"gripselect\.', first) is not None
@@ -1166,7 +1190,7 @@ def run_batch(
                 sha = file_sha256(p)
             except OSError as exc:
                 rec = _record({"display": display}, {"status": "error", "error_type": "ReadError", "seconds": 0.0,
-                                                      "error": f"{display}: cannot read the file ({exc.strerror or exc})"},
+                                                      "error": _unreadable(display, exc)},
                               settings, digest, limits)
                 out.write(rec)
                 summary.planned += 1
