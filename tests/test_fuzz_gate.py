@@ -9,7 +9,8 @@ Targets (hypothesis tests with small fixed CI budgets; ``make fuzz`` runs
   a gripper device file (``-g``, also for ``verify`` and ``task``), a vise device file
   (``-V``), a ``--setup`` file, the plan file of ``verify``, a glTF part's external
   buffer or image, the ``--task`` file of ``task``, the task plan of ``verify --task``,
-  the records file of ``summary``, an existing ``batch -o`` — and a hostile
+  the records file of ``summary``, an existing ``batch -o``, the file ``plan -o`` /
+  ``--moveit`` / ``--html``, ``task -o`` or ``summary --csv`` writes — and a hostile
   object made there at test time: a FIFO, a link to /dev/zero or /dev/urandom, a
   folder, a link loop, a dangling link, an empty file, brackets nested 10⁴…10⁵ deep,
   a sparse file past the size limit, a 3MF that unpacks past ``--max-file-mb``, a GLB
@@ -63,6 +64,10 @@ MAX_MB = 1
 #: and the same limit for the commands without the option (verify)
 ENV = {"GRIPSELECT_MAX_FILE_MB": str(MAX_MB)}
 
+#: the commands whose output file the "output" place replaces (--html needs plotly)
+OUTPUT_COMMANDS = ["plan -o", "plan --moveit", "task -o", "summary --csv"] + (
+    ["plan --html"] if __import__("importlib.util").util.find_spec("plotly") else [])
+
 PART_SUFFIXES = [".flat", ".step", ".stp", ".igs", ".brep", ".stl", ".obj", ".ply", ".off", ".3mf", ".glb", ".gltf"]
 
 # what the message must say for each kind of hostile object (src/gripselect/gate.py's words)
@@ -72,6 +77,7 @@ SAYS = {
     "dev-urandom": r"is not a regular file \(a character device\)",
     "directory": r"this is a folder",
     "link-loop": r"a symbolic link loop",
+    "output-fifo": r"a pipe \(FIFO\) that no process reads",
     "dangling-link": r"a link to a file that does not exist",
     "deep": r"nested too deeply",
     "big": r"MiB",
@@ -114,6 +120,9 @@ PLACES = {
     # dangling link is a new output, so neither is hostile here
     "batch-output": ("records.jsonl", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "deep", "big"],
                      "jsonl"),
+    # what the commands write (-o, --html, --moveit, --csv): a pipe that nobody reads would
+    # block the write for ever; a device (/dev/null) and a dangling link are written as asked
+    "output": ("written.out", ["fifo", "directory", "link-loop"], None),
 }
 
 #: the largest file read at each place (bytes): a "big" case is a sparse file one MiB over
@@ -142,6 +151,8 @@ def hostile_case(draw):
         command = draw(st.sampled_from(["plan", "verify", "task"]))
     elif place == "setup":
         command = draw(st.sampled_from(["plan", "task"]))
+    elif place == "output":
+        command = draw(st.sampled_from(OUTPUT_COMMANDS))
     elif place == "gltf-buffer":
         command = draw(st.sampled_from(["plan", "inspect"]))
         name = draw(st.sampled_from(["buf.bin", "tex.png"]))  # the buffer or an image
@@ -290,7 +301,10 @@ def cube_files(tmp_path_factory):
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["task", str(CUBE), TASK, *DEVICES, "-o", str(task_json)])
     assert r.exit_code in (0, 1) and task_json.is_file(), r.output
-    return {"plan": plan_json, "task": task_json}
+    records = d / "cube-records.jsonl"
+    r = runner.invoke(app, ["batch", str(CUBE), "-o", str(records), *DEVICES, "--rest-on", "f4", "--no-progress", "-j", "1"])
+    assert r.exit_code == 0 and records.is_file(), r.output
+    return {"plan": plan_json, "task": task_json, "records": records}
 
 
 def _command(case: dict, d: Path, valid: dict) -> tuple[list[str], Path, list[str]]:
@@ -324,6 +338,12 @@ def _command(case: dict, d: Path, valid: dict) -> tuple[list[str], Path, list[st
         args = ["task", str(CUBE), "--task", str(target), *DEVICES]
     elif place == "summary":
         args = ["summary", str(target)]
+    elif place == "output":
+        args = {"plan -o": ["plan", str(CUBE), *DEVICES, "--rest-on", "f4", "-o", str(target)],
+                "plan --moveit": ["plan", str(CUBE), *DEVICES, "--rest-on", "f4", "--moveit", str(target)],
+                "plan --html": ["plan", str(CUBE), *DEVICES, "--rest-on", "f4", "--html", str(target)],
+                "task -o": ["task", str(CUBE), TASK, *DEVICES, "-o", str(target)],
+                "summary --csv": ["summary", str(valid["records"]), "--csv", str(target)]}[cmd]
     elif place == "batch-output":
         args = ["batch", str(CUBE), "-o", str(target), "-g", "cdws-gripper", "--rest-on", "f4", "--no-progress", "-j", "1"]
     elif place == "gltf-buffer":
@@ -480,6 +500,8 @@ def check_hostile(d: Path, cube_files: dict, base_rss: dict, case: dict) -> None
     if not harmless and not any(n in output for n in names):
         problems.append(f"the output does not name {target.name}")
     said = SAYS_AT.get(("part:batch" if batch else place, kind), SAYS.get(kind))
+    if place == "output" and kind == "fifo":
+        said = SAYS["output-fifo"]
     deep_here = kind != "deep" or fmt in ("toml", "json")  # other formats: any clear refusal
     if said and deep_here and not harmless and not re.search(said, output):
         problems.append(f"the output does not say /{said}/")
@@ -530,6 +552,10 @@ FOUND = {
     "batch-output-fifo": _case("batch-output", "fifo"),
     "batch-part-link-loop": _case("part", "link-loop", suffix=".step", command="batch"),
     "batch-part-dev-zero": _case("part", "dev-zero", suffix=".stl", command="batch"),
+    "output-fifo-plan": _case("output", "fifo", command="plan -o"),  # blocked for ever in open()
+    "output-fifo-task": _case("output", "fifo", command="task -o"),
+    "output-directory-summary": _case("output", "directory", command="summary --csv"),
+    "output-link-loop-moveit": _case("output", "link-loop", command="plan --moveit"),
 }
 
 
@@ -710,6 +736,38 @@ def test_fuzz_api_types(tmp_path_factory, hostile_values, data):
     entry, arg, i = data.draw(api_case(len(hostile_values)))
     label, value = hostile_values[i]
     check_api(entry, arg, label, value, tmp_path_factory.mktemp("api", numbered=True))
+
+
+def test_an_output_pipe_with_a_reader_and_dev_null_are_written(tmp_path):
+    """What the output gate must not refuse: a pipe that a process reads (``-o >(jq .)``)
+    gets the whole plan; ``-o /dev/null`` is written (and discarded)."""
+    import threading
+
+    from typer.testing import CliRunner
+
+    from gripselect.cli import app
+
+    fifo = tmp_path / "plan.pipe"
+    os.mkfifo(fifo)
+    rfd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # the reader is there before the writer
+    os.set_blocking(rfd, True)
+    hold = os.open(fifo, os.O_WRONLY)  # a second writer: no end of file before the CLI has written
+    got = []
+
+    def read_all():
+        with os.fdopen(rfd, "rb") as fh:
+            got.append(fh.read())
+
+    reader = threading.Thread(target=read_all)
+    reader.start()
+    with time_limit(IN_PROCESS_S, "plan -o PIPE"):
+        r = CliRunner().invoke(app, ["plan", str(CUBE), *DEVICES, "--rest-on", "f4", "-o", str(fifo)])
+    os.close(hold)
+    reader.join(IN_PROCESS_S)
+    assert r.exit_code == 0, r.output
+    assert json.loads(got[0])["schema"] == "gripselect.plan/1"
+    r = CliRunner().invoke(app, ["plan", str(CUBE), *DEVICES, "--rest-on", "f4", "-o", os.devnull])
+    assert r.exit_code == 0, r.output
 
 
 #: (entry, argument, the value) the API fuzzer found ending in a bare exception (or, for

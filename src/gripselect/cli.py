@@ -99,11 +99,10 @@ def _fail(message: str, code: int = 2) -> None:
 
 
 def _write(path: Path, text: str) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        _fail(f"cannot write {path}: {exc.strerror or exc}")
+    from .gate import write_output
+
+    # never into a pipe nobody reads (that would block for ever), a folder or a link loop
+    write_output(path, text.encode("utf-8"), "output", UsageError)
 
 
 #: the exit code of an uncaught exception (a bug); 0, 1 and 2 keep their meanings

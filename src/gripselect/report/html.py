@@ -712,13 +712,10 @@ def html_report(plan, verification: Sequence | None = None) -> str:
 
 
 def _write_bytes(path: Path, data: bytes) -> Path:
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
+    from ..gate import write_output
+
+    # never into a pipe nobody reads (that would block for ever), a folder or a link loop
+    return write_output(path, data, "report", UsageError)
 
 
 def write_html(plan, path, *, verification: Sequence | None = None) -> Path:

@@ -208,9 +208,7 @@ def write_task_html(t, path) -> Path:
     path = Path(path)
     from ..errors import UsageError
 
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(task_html(t), encoding="utf-8")
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
+    from ..gate import write_output
+
+    # never into a pipe nobody reads (that would block for ever), a folder or a link loop
+    return write_output(path, task_html(t).encode("utf-8"), "task report", UsageError)
