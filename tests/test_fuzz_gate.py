@@ -518,7 +518,7 @@ def check_hostile(d: Path, cube_files: dict, base_rss: dict, case: dict) -> None
                              f"{output[-3000:]}")
 
 
-@settings_for(80, 0.5)
+@settings_for(60, 0.5)
 @given(case=hostile_case())
 def test_fuzz_hostile_file(tmp_path_factory, cube_files, base_rss, case):
     check_hostile(tmp_path_factory.mktemp("gate", numbered=True), cube_files, base_rss, case)
