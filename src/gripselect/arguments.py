@@ -103,7 +103,6 @@ def check_plan_arguments(*, gripper, vise, setup, rest_on, scoring, units, solid
     """Raise a UsageError for an argument of :func:`gripselect.plan` of the wrong type."""
     from .devices import Gripper, Setup, Vise
     from .poses import GraspOptions
-    from .tolerances import Tolerances
 
     _path_or_name("gripper", gripper, "a gripper: a built-in name, a device file or a Gripper", Gripper)
     _path_or_name("vise", vise, "a vise: a built-in name, a device file or a Vise", Vise)
