@@ -9,7 +9,8 @@ Targets (hypothesis tests with small fixed CI budgets; ``make fuzz`` runs
   a gripper device file (``-g``, also for ``verify`` and ``task``), a vise device file
   (``-V``), a ``--setup`` file, the plan file of ``verify``, a glTF part's external
   buffer or image, the ``--task`` file of ``task``, the task plan of ``verify --task``,
-  the records file of ``summary``, an existing ``batch -o``, the file ``plan -o`` /
+  the records file of ``summary``, an existing ``batch -o``, a device file named inside
+  a setup file or a task plan, the file ``plan -o`` /
   ``--moveit`` / ``--html``, ``task -o`` or ``summary --csv`` writes — and a hostile
   object made there at test time: a FIFO, a link to /dev/zero or /dev/urandom, a
   folder, a link loop, a dangling link, an empty file, brackets nested 10⁴…10⁵ deep,
@@ -68,7 +69,8 @@ ENV = {"GRIPSELECT_MAX_FILE_MB": str(MAX_MB)}
 OUTPUT_COMMANDS = ["plan -o", "plan --moveit", "task -o", "summary --csv"] + (
     ["plan --html"] if __import__("importlib.util").util.find_spec("plotly") else [])
 
-PART_SUFFIXES = [".flat", ".step", ".stp", ".igs", ".brep", ".stl", ".obj", ".ply", ".off", ".3mf", ".glb", ".gltf"]
+PART_SUFFIXES = [".flat", ".step", ".stp", ".p21", ".igs", ".iges", ".brep", ".brp", ".stl", ".obj", ".ply", ".off", ".3mf",
+                 ".glb", ".gltf"]
 
 # what the message must say for each kind of hostile object (src/gripselect/gate.py's words)
 SAYS = {
@@ -106,6 +108,12 @@ PLACES = {
                            "big"], "toml"),
     "setup": ("cell.toml", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "dangling-link", "empty", "deep",
                             "big"], "toml"),
+    # a device file named inside a task plan (setup.vise_file), for verify --task
+    "task-plan-device": ("plan-vise.toml", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "dangling-link",
+                                            "empty", "deep", "big"], "toml"),
+    # a device file named inside a setup file (relative to the setup's folder)
+    "setup-device": ("named-vise.toml", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "dangling-link",
+                                         "empty", "deep", "big"], "toml"),
     "plan-file": ("plan.json", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "dangling-link", "empty",
                                 "deep", "big"], "json"),
     "gltf-buffer": ("buf.bin", ["fifo", "dev-zero", "dev-urandom", "directory", "link-loop", "dangling-link", "empty",
@@ -127,7 +135,7 @@ PLACES = {
 
 #: the largest file read at each place (bytes): a "big" case is a sparse file one MiB over
 LIMIT_BYTES = {"part": MAX_MB << 20, "gltf-buffer": MAX_MB << 20, "gripper": 4 << 20, "vise": 4 << 20,
-               "setup": 4 << 20, "task-file": 1 << 20, "plan-file": 256 << 20, "task-plan": 256 << 20,
+               "setup": 4 << 20, "setup-device": 4 << 20, "task-plan-device": 4 << 20, "task-file": 1 << 20, "plan-file": 256 << 20, "task-plan": 256 << 20,
                "batch-output": 4 << 20}
 
 
@@ -284,7 +292,7 @@ def _glb_with_json(js: bytes) -> bytes:
     return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
 
 
-_PART_FMT = {".step": "step", ".stp": "step", ".gltf": "json", ".3mf": "xml", ".glb": "glb"}
+_PART_FMT = {".step": "step", ".stp": "step", ".p21": "step", ".gltf": "json", ".3mf": "xml", ".glb": "glb"}
 
 
 @pytest.fixture(scope="module")
@@ -300,7 +308,7 @@ def cube_files(tmp_path_factory):
     r = runner.invoke(app, ["plan", str(CUBE), *DEVICES, "--rest-on", "f4", "-o", str(plan_json)])
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["task", str(CUBE), TASK, *DEVICES, "-o", str(task_json)])
-    assert r.exit_code in (0, 1) and task_json.is_file(), r.output
+    assert r.exit_code == 0 and task_json.is_file(), r.output  # a sequence: verify --task reads its devices
     records = d / "cube-records.jsonl"
     r = runner.invoke(app, ["batch", str(CUBE), "-o", str(records), *DEVICES, "--rest-on", "f4", "--no-progress", "-j", "1"])
     assert r.exit_code == 0 and records.is_file(), r.output
@@ -330,6 +338,15 @@ def _command(case: dict, d: Path, valid: dict) -> tuple[list[str], Path, list[st
     elif place == "setup":
         args = (["plan", str(CUBE), "--setup", str(target)] if cmd == "plan"
                 else ["task", str(CUBE), TASK, "--setup", str(target)])
+    elif place == "setup-device":
+        cell = d / "cell.toml"
+        cell.write_text(f'gripper = "cdws-gripper"\nvise = "{target.name}"\n[part]\nrest_on = "f4"\n')
+        args = ["plan", str(CUBE), "--setup", str(cell)]
+    elif place == "task-plan-device":
+        doc = json.loads(valid["task"].read_text())
+        doc["setup"]["vise_file"] = str(target)
+        (d / "task.json").write_text(json.dumps(doc))
+        args = ["verify", str(CUBE), str(d / "task.json"), "--task"]
     elif place == "plan-file":
         args = ["verify", str(CUBE), str(target)]
     elif place == "task-plan":
