@@ -126,12 +126,12 @@ class Settings:
         from .arguments import one_or_many
 
         object.__setattr__(self, "expose", one_or_many("Settings.expose", self.expose))
-        for name in ("gripper", "vise"):
+        # paths made absolute; a value of another type is left for validate() to name
+        for name in ("gripper", "vise", "setup"):
             value = getattr(self, name)
-            if value is not None and _is_path_like(value) and Path(value).exists():
+            if (isinstance(value, (str, os.PathLike)) and "\0" not in os.fspath(value)
+                    and (name == "setup" or _is_path_like(value)) and os.path.exists(value)):
                 object.__setattr__(self, name, str(Path(value).resolve()))
-        if self.setup is not None and Path(self.setup).exists():
-            object.__setattr__(self, "setup", str(Path(self.setup).resolve()))
 
     def to_dict(self) -> dict:
         """The options as given (JSON-able); a record's ``options``."""
@@ -174,8 +174,13 @@ class Settings:
         for name in ("handover_clearance", "min_contact_width"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                      or not math.isfinite(value) or value < 0):
-                raise UsageError(f"{name} must be a finite length in mm, at least 0, found {value!r}")
+                                      or not 0 <= value <= 1e9 or (isinstance(value, float) and math.isnan(value))):
+                shown = value if not isinstance(value, int) or abs(value) < 10**30 else "a huge integer"
+                raise UsageError(f"{name} must be a finite length in mm, at least 0 (and at most 1e9), found {shown!r}")
+        for name in ("max_faces", "max_file_mb"):  # checked as Limits checks them
+            from .limits import Limits
+
+            Limits(**{name: getattr(self, name)})
         if self.material is not None and self.material not in MATERIALS:
             raise UsageError(f"unknown material {self.material!r}; known: {', '.join(sorted(MATERIALS))}")
         if self.density is not None and not (0 < self.density <= 30000):
@@ -210,10 +215,10 @@ class Settings:
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _is_path_like(value: str) -> bool:
+def _is_path_like(value) -> bool:
     from .devices import builtin_devices
 
-    return value not in builtin_devices()
+    return os.fspath(value) not in builtin_devices()
 
 
 def _device_data(dev) -> dict | None:
@@ -296,6 +301,18 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def _unreadable(display: str, exc: OSError) -> str:
+    """A part that cannot be hashed, in the input gate's words where it has them (a pipe,
+    a device, a folder, a link loop, a dangling link), as ``plan`` says it."""
+    from .gate import check_regular
+
+    try:
+        check_regular(display, "part file", GripselectError)
+    except GripselectError as gate:
+        return str(gate)
+    return f"{display}: cannot read the file ({exc.strerror or exc})"
+
+
 # -- the output file and resuming ------------------------------------------------------------------
 
 
@@ -328,7 +345,7 @@ def iter_records(lines):
             continue
         try:
             rec = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):  # RecursionError: brackets nested too deeply
             yield None
             continue
         yield rec if isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA else None
@@ -369,6 +386,8 @@ def _check_output(path: Path, inputs) -> None:
     try:
         target = path.resolve()
     except (OSError, RuntimeError) as exc:
+        if isinstance(exc, RuntimeError) or getattr(exc, "errno", None) == errno.ELOOP:  # Python < 3.13: a loop
+            raise UsageError(f"-o {path}: a symbolic link loop, not a .jsonl file for the records") from None
         raise UsageError(f"-o {path}: cannot resolve the path ({exc})") from None
     for p in inputs:
         try:
@@ -377,9 +396,19 @@ def _check_output(path: Path, inputs) -> None:
             same = False
         if same:
             raise UsageError(f"-o {path} is one of the parts to plan; give a new .jsonl file for the records")
-    if not path.exists():
+    if not os.path.lexists(path):
         return
+    if os.path.islink(path) and not os.path.exists(path):
+        try:
+            os.stat(path)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise UsageError(f"-o {path}: a symbolic link loop, not a .jsonl file for the records") from None
+        return  # a dangling link: the records are written where it points, a new file
     if not path.is_file():
+        from .gate import check_regular
+
+        check_regular(path, ".jsonl file for the records", lambda m: UsageError(f"-o {m}"))
         raise UsageError(f"-o {path} is not a regular file; give a .jsonl file for the records")
     try:
         with open(path, "rb") as fh:
@@ -391,7 +420,7 @@ def _check_output(path: Path, inputs) -> None:
         return  # empty: a new output
     try:
         doc = json.loads(first)
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: brackets nested too deeply
         doc = None
     # a crash in the middle of the first record leaves its start
     cut_short = doc is None and re.match(rb'\s*\{\s*"schema"\s*:\s*"gripselect\.', first) is not None
@@ -1046,6 +1075,42 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
     return rec
 
 
+def _check_batch_arguments(inputs, output, jobs, scheduler, limits, retry_failed, progress, full, reports) -> None:
+    """UsageError for an argument of :func:`run_batch` of the wrong type, naming it (a
+    scheduler that is not an address string is never handed to dask)."""
+    from .arguments import _kind, number
+
+    from .arguments import path_argument
+
+    if isinstance(inputs, (bytes, str, os.PathLike)) or not hasattr(inputs, "__iter__"):
+        raise UsageError(f"inputs: expected a part file or folder, or a list of them, found {_kind(inputs)}")
+    items = list(inputs)
+    if not items:
+        raise UsageError("inputs: no part files or folders given")
+    for x in items:
+        path_argument("inputs", x, "paths of part files or folders")
+    path_argument("output", output, "the path of a .jsonl file for the records")
+    if not os.fspath(output).strip():
+        raise UsageError(f"output: expected the path of a .jsonl file for the records, found {output!r}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int)):
+        raise UsageError(f"jobs: expected a whole number of worker processes (at least 1), found {_kind(jobs)}")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise UsageError(f"scheduler: expected a dask scheduler address like 'tcp://host:8786', found {_kind(scheduler)}")
+    if not isinstance(limits, WorkerLimits):
+        raise UsageError(f"limits: expected a gripselect.batch.WorkerLimits, found {_kind(limits)}")
+    number("limits.timeout_s (--timeout)", limits.timeout_s, low=0.0, unit="s", low_open=True)
+    number("limits.memory_mb (--memory-limit)", limits.memory_mb, low=0.0, unit="MiB", low_open=True)
+    for name, value in (("retry_failed", retry_failed), ("full", full)):
+        if not isinstance(value, bool):
+            raise UsageError(f"{name}: expected True or False, found {_kind(value)}")
+    if not isinstance(progress, bool) and not callable(progress):
+        raise UsageError(f"progress: expected True, False or a function taking each record, found {_kind(progress)}")
+    if reports is not None:
+        path_argument("reports", reports, "the path of a folder")
+        if not os.fspath(reports).strip():  # '' would be the current folder
+            raise UsageError(f"reports: expected the path of a folder, found {reports!r}")
+
+
 def run_batch(
     inputs: Sequence[str | Path],
     output: str | Path,
@@ -1084,6 +1149,9 @@ def run_batch(
         raise UsageError(f"settings: expected a gripselect.batch.Settings, found {settings!r} ({type(settings).__name__})")
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one file or folder, not its characters
+    elif isinstance(inputs, Mapping):
+        raise UsageError(f"inputs: expected a part file or folder, or a list of them, found a {type(inputs).__name__}")
+    _check_batch_arguments(inputs, output, jobs, scheduler, limits, retry_failed, progress, full, reports)
     loaded = settings.validate()
     digest = settings.digest(loaded)
     paths = discover(inputs)
@@ -1106,7 +1174,10 @@ def run_batch(
             raise UsageError(f"--reports {reports}: cannot create the folder ({exc.strerror or exc})") from None
         stems = Counter(p.stem for p in paths)
     out_path = Path(output)
-    _check_output(out_path, paths)
+    try:
+        _check_output(out_path, paths)
+    except OSError as exc:  # a name too long, a folder we may not search
+        raise UsageError(f"-o {output}: cannot use this path ({exc.strerror or exc})") from None
     out = _Output(out_path)
     try:
         done, malformed = load_done(out_path, retry_failed=retry_failed)
@@ -1119,7 +1190,7 @@ def run_batch(
                 sha = file_sha256(p)
             except OSError as exc:
                 rec = _record({"display": display}, {"status": "error", "error_type": "ReadError", "seconds": 0.0,
-                                                      "error": f"{display}: cannot read the file ({exc.strerror or exc})"},
+                                                      "error": _unreadable(display, exc)},
                               settings, digest, limits)
                 out.write(rec)
                 summary.planned += 1

@@ -150,17 +150,27 @@ def _example(op: str) -> str:
 _FILE_KEYS = {"command", "verb", "part", "from", "to", "operation", "entities"}
 
 
+#: the largest task file read (bytes): a task file is a few lines
+TASK_FILE_MAX_BYTES = 1 << 20
+
+
 def load_task_file(path: str | Path) -> TaskSpec:
     """A task from a TOML file: either ``command = "TRANSFER part FROM table TO vise FOR
     deburring S2"`` or the fields ``verb``, ``part``, ``from``, ``to``, ``operation`` and
     ``entities`` (a list), at the top level or in a ``[task]`` table."""
+    import os
+
+    from .gate import read_bounded
+
     p = Path(path)
+    if not os.path.lexists(p):
+        raise UsageError(f"{p}: no such task file")
+    # the input gate: a regular file, read with a bound (a pipe would be read forever)
+    raw = read_bounded(p, TASK_FILE_MAX_BYTES, "task file (TOML)", UsageError)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError(f"{p}: no such task file") from None
-    except OSError as exc:
-        raise UsageError(f"{p}: cannot read the task file ({exc.strerror or exc})") from None
+        data = tomllib.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise UsageError(f"{p}: the TOML is nested too deeply; not a task file") from None
     except UnicodeDecodeError:
         raise UsageError(f"{p}: not a text file") from None
     except tomllib.TOMLDecodeError as exc:
@@ -198,9 +208,16 @@ def load_task_file(path: str | Path) -> TaskSpec:
 
 def task_spec(task) -> TaskSpec:
     """A TaskSpec from a spec, a command string or a task-file path (``.toml``)."""
+    import os
+
     if isinstance(task, TaskSpec):
         return task
-    if isinstance(task, Path) or (isinstance(task, str) and task.strip().lower().endswith(".toml")):
+    if not isinstance(task, (str, os.PathLike)):
+        from .arguments import _kind
+
+        raise UsageError("command: expected a task like 'TRANSFER part FROM table TO vise FOR deburring S2', a TaskSpec "
+                         f"or the path of a task file (.toml), found {_kind(task)}")
+    if isinstance(task, os.PathLike) or task.strip().lower().endswith(".toml"):
         return load_task_file(task)
     return parse_task(task)
 
