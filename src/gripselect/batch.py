@@ -606,6 +606,11 @@ def _run_task(task: Mapping) -> dict:
     out: dict = {"op": "result", "id": task["id"], "status": "error", "error": None, "error_type": None,
                  "plan": None, "timings": None, "restart": False}
     try:
+        if not task.get("sha256"):
+            try:
+                out["sha256"] = file_sha256(task["path"])
+            except OSError:
+                pass  # the reader names what is wrong with the file
         status, doc, timings = _plan_part(task["path"], task["options"], task.get("reports"), out)
         out.update(status=status, plan=doc, timings=timings)
     except MemoryError:
@@ -1048,10 +1053,23 @@ def _record(task: Mapping, reply: Mapping, settings: Settings, digest: str, limi
         from .summary import compact_plan
 
         plan = compact_plan(plan)
+    sha = task.get("sha256") or reply.get("sha256")
+    if sha is None and reply.get("status") in FAILED and reply.get("error_type") != "ReadError":
+        # the worker died or was killed before it could say (a crash, a timeout): the
+        # part is a regular file it could open, hashed here so that a rerun skips it (one
+        # within the reading limit: a file over it is an error the rerun tells again)
+        from .limits import Limits
+
+        cap = settings.max_file_mb if settings.max_file_mb is not None else Limits.from_env().max_file_mb
+        try:
+            if cap is None or os.stat(task["path"]).st_size <= cap * 2**20:
+                sha = file_sha256(task["path"])
+        except OSError:
+            pass
     rec = {
         "schema": RECORD_SCHEMA,
         "path": task["display"],
-        "sha256": task.get("sha256"),
+        "sha256": sha,
         "settings": digest,
         "status": reply.get("status", "error"),
         "error": reply.get("error"),
@@ -1184,10 +1202,16 @@ def run_batch(
         summary = BatchSummary(output=str(out_path), parts=len(paths), planned=0, skipped=0, malformed_lines=malformed,
                                backend="dask" if scheduler else "local")
         tasks: list[dict] = []
+        # only a part with a record for these settings is hashed here, to tell whether it
+        # changed since; every other part is hashed by its worker, under --timeout, so
+        # that a slow or hostile input never holds up the batch before the workers start
+        recorded = {k[0] for k in done if k[2] == digest}
         for i, p in enumerate(paths):
             display = os.path.abspath(p)
+            sha = None
             try:
-                sha = file_sha256(p)
+                if display in recorded:
+                    sha = file_sha256(p)
             except OSError as exc:
                 rec = _record({"display": display}, {"status": "error", "error_type": "ReadError", "seconds": 0.0,
                                                       "error": _unreadable(display, exc)},
