@@ -292,7 +292,8 @@ def grasp_poses(
         return [], [PoseTrial("all", (("small_contact", "the faces do not face each other"),))]
     # each contact face with the faces coplanar with it, facing the same way (a hub
     # split by a groove, a face broken by a slot): a pad across them touches them all
-    region_a, region_b, joined, regions_by_face = _joined_regions(part, cand, tolerances)
+    region_a, region_b, joined, regions_by_face = _joined_regions(part, cand, tolerances,
+                                                                  reach=math.hypot(gripper.pad_width, gripper.pad_height))
     width = cand.width
     pre_opening = min(gripper.max_opening, width + 2 * options.approach_clearance)
     gap = options.contact_gap
@@ -564,16 +565,33 @@ def _around(p: np.ndarray, x2: np.ndarray, z2: np.ndarray, gripper: Gripper, lin
                       "sideways_mm": round(d, 6) if key == "sideways_mm" else 0.0}
 
 
-def _joined_regions(part: Part, cand: Candidate, tol: Tolerances):
+def _joined_regions(part: Part, cand: Candidate, tol: Tolerances, reach: float = math.inf):
     """The candidate's two face regions (contact x, z), each joined with the planar faces
     coplanar with its face and facing the same way (a hub split by a groove, a face
-    broken by a slot): a flat pad across them touches them all, so they are one contact.
-    Returns (region_a, region_b, (joined names a, joined names b), {name: region}).
-    Other kinds of candidate (line contacts on cylinders) are returned as they are."""
+    broken by a slot) that come within ``reach`` (the pad's diagonal) of it: a flat pad
+    across them touches them all, so they are one contact.  Farther ones are left out
+    (no pad spans the gap, and each would make every pad's overlay dearer).
+    Returns (region_a, region_b, (joined names a, joined names b), {name: region});
+    kept on the part per candidate and reach.  Other kinds of candidate (line contacts
+    on cylinders) are returned as they are."""
     region_a, region_b = cand.face_regions
     if cand.kind != "planar":
         return region_a, region_b, ((), ()), {}
+    memo = part.__dict__.setdefault("_joined_memo", {})
+    key = (id(cand), cand.id, float(reach), tol.linear_mm, tol.cos_angular)
+    if key in memo and memo[key][0] is cand:
+        return memo[key][1]
+    if len(memo) > 4096:
+        memo.clear()
+    out = _join(part, cand, tol, reach)
+    memo[key] = (cand, out)
+    return out
+
+
+def _join(part: Part, cand: Candidate, tol: Tolerances, reach: float):
     from shapely.ops import unary_union
+
+    region_a, region_b = cand.face_regions
 
     c2p = np.asarray(cand.contact2part)
     origin, u, v = c2p[:3, 3], c2p[:3, 0], c2p[:3, 2]
@@ -583,7 +601,7 @@ def _joined_regions(part: Part, cand: Candidate, tol: Tolerances):
         polys = []
         for g in others:
             poly = _polygonal(g.polygon(origin, u, v))
-            if not poly.is_empty and poly.area > 0:
+            if not poly.is_empty and poly.area > 0 and float(poly.distance(region)) <= reach:
                 by_face[g.name] = poly
                 polys.append(poly)
         out.append(unary_union([region, *polys]) if polys else region)
