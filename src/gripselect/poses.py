@@ -434,7 +434,7 @@ def grasp_poses(
             g2c[:3, :3] = rot
             g2c[:3, 3] = [p[0], 0.0, p[1]]
             g2p = compose(c2p, g2c)
-            if scene is not None and not any(code == "finger_does_not_fit" for code, _ in failures) and (full or not failures):
+            if scene is not None and not access_failure and (full or not failures):
                 hit = scene.hits(gripper_boxes(gripper, width + 2 * gap), g2p)
                 hit += scene.hits(approach_boxes(gripper, pre_opening, gripper.approach), g2p)
                 hit += scene.hits(closing_boxes(gripper, pre_opening, width + 2 * gap), g2p)
