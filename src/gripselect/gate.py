@@ -19,7 +19,7 @@ import os
 import stat
 from pathlib import Path
 
-__all__ = ["check_regular", "read_bounded", "write_output"]
+__all__ = ["check_regular", "read_bounded", "read_text", "write_output"]
 
 
 def check_regular(path, what: str, error) -> os.stat_result:
@@ -57,6 +57,19 @@ def read_bounded(path, limit: int, what: str, error) -> bytes:
     if len(data) > limit:
         raise error(f"{path}: more than {limit / 2**20:.4g} MiB; too big for a {what}")
     return data
+
+
+def read_text(path, limit: int, what: str, error, *, missing: str, not_text: str = "not a text file") -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes (see read_bounded);
+    ``error`` naming ``path`` when it does not exist (``no such {missing}``) or is not
+    UTF-8 text (``not_text``).  The task file, the task plan and the plan file are read so."""
+    if not os.path.lexists(path):
+        raise error(f"{path}: no such {missing}")
+    raw = read_bounded(path, limit, what, error)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{path}: {not_text}") from None
 
 
 def write_output(path, data: bytes, what: str, error) -> Path:

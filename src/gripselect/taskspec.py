@@ -158,21 +158,15 @@ def load_task_file(path: str | Path) -> TaskSpec:
     """A task from a TOML file: either ``command = "TRANSFER part FROM table TO vise FOR
     deburring S2"`` or the fields ``verb``, ``part``, ``from``, ``to``, ``operation`` and
     ``entities`` (a list), at the top level or in a ``[task]`` table."""
-    import os
-
-    from .gate import read_bounded
+    from .gate import read_text
 
     p = Path(path)
-    if not os.path.lexists(p):
-        raise UsageError(f"{p}: no such task file")
     # the input gate: a regular file, read with a bound (a pipe would be read forever)
-    raw = read_bounded(p, TASK_FILE_MAX_BYTES, "task file (TOML)", UsageError)
+    text = read_text(p, TASK_FILE_MAX_BYTES, "task file (TOML)", UsageError, missing="task file")
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(text)
     except RecursionError:
         raise UsageError(f"{p}: the TOML is nested too deeply; not a task file") from None
-    except UnicodeDecodeError:
-        raise UsageError(f"{p}: not a text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"{p}: not valid TOML ({exc})") from None
     if "task" in data and isinstance(data["task"], dict) and len(data) == 1:

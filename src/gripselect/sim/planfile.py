@@ -46,25 +46,18 @@ class PlanGrasp:
 
 def read_plan_file(path: str | Path) -> dict:
     """The plan document; :class:`PlanFileError` unless it is a ``gripselect.plan/1`` file."""
-    import os
+    from ..gate import read_text
 
-    from ..gate import read_bounded
-
-    if not os.path.lexists(path):
-        raise PlanFileError(f"{path}: no such plan file")
     # the input gate: a regular file (a link loop, a pipe, a device named as such), read
     # with a bound: a plan file is a few MB at most
-    raw = read_bounded(path, PLAN_FILE_MAX_BYTES, "plan file", PlanFileError)
+    text = read_text(path, PLAN_FILE_MAX_BYTES, "plan file", PlanFileError, missing="plan file",
+                     not_text="not a text file; expected the JSON of `gripselect plan --json`")
     try:
-        doc = json.loads(raw.decode("utf-8"))
+        doc = json.loads(text)
     except RecursionError:
         raise PlanFileError(f"{path}: the JSON is nested too deeply; not a plan file") from None
-    except UnicodeDecodeError:
-        raise PlanFileError(f"{path}: not a text file; expected the JSON of `gripselect plan --json`") from None
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg}); expected the JSON of `gripselect plan --json`") from None
-    except OSError as exc:
-        raise PlanFileError(f"{path}: cannot read the plan file ({exc.strerror or exc})") from None
     schema = doc.get("schema") if isinstance(doc, dict) else None
     if schema == "gripselect.plans/1":
         raise PlanFileError(f"{path}: holds one plan per stable pose (--rest-on all); write the plan of one pose "

@@ -398,22 +398,17 @@ def verify_task_file(part_path, task_path, *, units: str | None = None, solid: i
     from ..errors import DeviceError, UsageError
     from ..readers import read_part
 
-    import os
-
-    from ..gate import read_bounded
+    from ..gate import read_text
     from .planfile import PLAN_FILE_MAX_BYTES
 
     p = Path(task_path)
-    if not os.path.lexists(p):
-        raise UsageError(f"{p}: no such task file")
     # the input gate: a regular file, read with a bound (a pipe would be read forever)
-    raw = read_bounded(p, PLAN_FILE_MAX_BYTES, "task plan (the JSON of `gripselect task -o`)", UsageError)
+    text = read_text(p, PLAN_FILE_MAX_BYTES, "task plan (the JSON of `gripselect task -o`)", UsageError,
+                     missing="task file", not_text="not a text file; expected the JSON of `gripselect task -o`")
     try:
-        doc = json.loads(raw.decode("utf-8"))
+        doc = json.loads(text)
     except RecursionError:
         raise UsageError(f"{p}: the JSON is nested too deeply; not a task plan") from None
-    except UnicodeDecodeError:
-        raise UsageError(f"{p}: not a text file; expected the JSON of `gripselect task -o`") from None
     except json.JSONDecodeError as exc:
         raise UsageError(f"{p}: not JSON ({exc.msg} at line {exc.lineno})") from None
     if not isinstance(doc, dict) or doc.get("schema") != "gripselect.task/1":
