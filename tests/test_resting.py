@@ -134,3 +134,45 @@ def test_centre_of_mass_outside_the_hull_is_an_error_not_a_hang():
     with pytest.raises(ReadError, match=r"centre of mass \(10, 1\.5, 1\) mm lies outside the convex hull of its mesh"):
         stable_poses(outside)
     assert stable_poses(part)  # the consistent model still has its poses
+
+
+def test_box_pose_probabilities_are_the_solid_angles_of_its_faces():
+    # every face of a box stands, so its chance is the solid angle it subtends at the
+    # centre over 4π: a centred a × b rectangle at distance d subtends
+    # 4 asin(ab / sqrt((a² + 4d²)(b² + 4d²)))
+    import math
+
+    part = parse_flat(box(40, 30, 12), units="mm")
+    poses = {p.faces[0]: p.probability for p in stable_poses(part)}
+
+    def share(a, b, d):
+        return math.asin(a * b / math.sqrt((a * a + 4 * d * d) * (b * b + 4 * d * d))) / math.pi
+
+    by_area = {round(part.face(f).area): p for f, p in poses.items()}
+    assert by_area[1200] == pytest.approx(share(40, 30, 6), rel=1e-9)
+    assert by_area[480] == pytest.approx(share(40, 12, 15), rel=1e-9)
+    assert by_area[360] == pytest.approx(share(30, 12, 20), rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_quasi_static_poses_agree_with_trimesh(seed):
+    # the array version of the quasi-static model gives trimesh's answer, poses that
+    # topple included: random convex bodies with the centre of mass off-centre
+    import trimesh
+
+    from gripselect.world import _quasi_static
+
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(60, 3)) * [30.0, 20.0, 10.0]
+    mesh = trimesh.convex.convex_hull(pts)
+    com = mesh.centroid + (mesh.vertices[0] - mesh.centroid) * 0.4
+    assert np.all(np.einsum("ij,ij->i", com - mesh.triangles_center, mesh.face_normals) < 0)  # inside
+    downs, probs = _quasi_static(mesh.convex_hull, com)
+    transforms, ref = trimesh.poses.compute_stable_poses(mesh, center_mass=com)
+    ref_downs = np.array([np.linalg.inv(T[:3, :3]) @ [0.0, 0.0, -1.0] for T in transforms])
+    assert len(downs) == len(ref_downs) < len(mesh.faces)  # some faces topple
+    assert probs.sum() == pytest.approx(1.0, abs=1e-9)
+    for d, p in zip(ref_downs, ref):
+        k = int(np.argmax(downs @ d))
+        np.testing.assert_allclose(downs[k], d, atol=1e-9)
+        assert probs[k] == pytest.approx(p, abs=1e-12)

@@ -98,17 +98,19 @@ class StablePose:
 def stable_poses(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES) -> list[StablePose]:
     """The part's stable resting poses on a flat table, most probable first.
 
-    Uses trimesh's quasi-static estimate on the convex hull with the part's real centre
-    of mass (``trimesh.poses.compute_stable_poses``, deterministic), then gathers poses
-    that rest on the same faces (a cylinder lying on its side gives one pose, not one
-    per facet of its hull).
+    The quasi-static model of Goldberg et al. ("Part pose statistics", 1999), on the
+    convex hull with the part's real centre of mass: each hull triangle first meets the
+    table with the probability of its solid angle seen from the centre of mass; a
+    triangle the centre of mass does not stand over topples across the edge it leans
+    past, until it reaches one it stands on (:func:`_quasi_static`, array work; the
+    same model and answers as ``trimesh.poses.compute_stable_poses``, which loops in
+    Python).  Poses that rest on the same faces are then gathered (a cylinder lying on
+    its side gives one pose, not one per facet of its hull).
     """
-    import trimesh
-
     com = np.asarray(part.centroid, dtype=float)
     hull = part.trimesh.convex_hull
-    # trimesh loops forever (it resamples the centre of mass until it lies inside the
-    # hull) when the centre of mass is outside: only an inconsistent model does that
+    # the model needs the centre of mass inside the hull: only an inconsistent model
+    # has it outside (trimesh loops forever there)
     if not np.all(np.einsum("ij,ij->i", com - hull.triangles_center, hull.face_normals) < 0):
         raise ReadError(
             f"the part's centre of mass ({', '.join(f'{x:.6g}' for x in com)}) mm lies outside the convex hull of its "
@@ -116,28 +118,32 @@ def stable_poses(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES) -> lis
             "cannot be computed; repair the part, or give the face it rests on (--rest-on fN)",
             path=part.source or None,
         )
-    transforms, probs = trimesh.poses.compute_stable_poses(part.trimesh, center_mass=com)
+    downs, probs = _quasi_static(hull, com)
     groups: dict[tuple[str, ...], list] = {}
     order: list[tuple[str, ...]] = []
-    tris = part.vertices[part.triangles]
+    verts = np.asarray(part.vertices, dtype=float)
+    tri_idx = np.asarray(part.triangles)
+    tris = verts[tri_idx]
     normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    lens = np.linalg.norm(normals, axis=1)
-    scale = max(1.0, float(np.ptp(part.vertices, axis=0).max()))
-    for T, p in zip(transforms, probs):
-        down = unit(np.linalg.inv(np.asarray(T)[:3, :3]) @ np.array([0.0, 0.0, -1.0]))
-        h = tris @ down  # (m, 3)
-        top = float(h.max())
-        touching = np.all(h >= top - max(tolerances.linear_mm, 1e-6 * scale), axis=1) & (lens > 0)
-        faces = tuple(sorted({part.faces[i].name for i in np.unique(part.triangle_face[touching])},
-                             key=lambda n: part.face(n).index))
-        if not faces:
-            touch_any = np.any(h >= top - max(tolerances.linear_mm, 1e-6 * scale), axis=1)
-            faces = tuple(sorted({part.faces[i].name for i in np.unique(part.triangle_face[touch_any])},
-                                 key=lambda n: part.face(n).index))
-        if faces not in groups:
-            groups[faces] = []
-            order.append(faces)
-        groups[faces].append((float(p), down))
+    real = np.linalg.norm(normals, axis=1) > 0
+    scale = max(1.0, float(np.ptp(verts, axis=0).max()))
+    tol = max(tolerances.linear_mm, 1e-6 * scale)
+    face_of = np.asarray(part.triangle_face)
+    # which vertices touch the table in each pose: (n, 64) at a time keeps memory flat
+    for start in range(0, len(downs), 64):
+        block = downs[start:start + 64]
+        h = verts @ block.T  # (n, k)
+        near = h >= h.max(axis=0) - tol
+        for j in range(len(block)):
+            on = near[:, j][tri_idx].all(axis=1)
+            hit = np.unique(face_of[on & real])
+            if not len(hit):
+                hit = np.unique(face_of[near[:, j][tri_idx].any(axis=1)])
+            faces = tuple(part.faces[i].name for i in hit)
+            if faces not in groups:
+                groups[faces] = []
+                order.append(faces)
+            groups[faces].append((float(probs[start + j]), block[j]))
     out = []
     for faces in order:
         items = groups[faces]
@@ -147,12 +153,94 @@ def stable_poses(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES) -> lis
         if len(faces) == 1 and planar:
             best = np.asarray(planar[0].normal)
         elif len(faces) == 1 and part.face(faces[0]).kind == "cylinder":
-            best = _snap_roll(part, part.face(faces[0]), best)
+            top = max(p for p, _ in items)
+            best = _snap_roll(part, part.face(faces[0]), [d for p, d in items if p >= top - 1e-9])
         on_plane = bool(planar) and len(faces) == 1
-        out.append(StablePose(down=readonly(best), probability=total, faces=faces,
+        out.append(StablePose(down=readonly(unit(best)), probability=total, faces=faces,
                               margin=stability_margin(part, best, tolerances), planar=on_plane))
     out.sort(key=lambda sp: (-round(sp.probability, 9), sp.faces))
     return out
+
+
+def _quasi_static(hull, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rest directions (k, 3) (outward normals of the hull triangles the part
+    rests on, pointing onto the table) and their probabilities (k,), most probable
+    first, for a convex hull (a watertight ``trimesh.Trimesh``) and a centre of mass
+    inside it.
+
+    Each triangle's chance of meeting the table first is its solid angle seen from the
+    centre of mass over 4π (Van Oosterom and Strackee's formula).  A triangle the
+    centre of mass does not project into topples across the edge whose wedge (the
+    triangle's centroid, the edge's ends, along the normal) holds the projection; the
+    chance flows down those links (pointer doubling) to the triangles that stand.
+    Directions equal to 3 decimals are one pose, as in trimesh."""
+    from trimesh.triangles import points_to_barycentric
+
+    tri = np.asarray(hull.triangles, dtype=float)  # (F, 3, 3)
+    n = np.asarray(hull.face_normals, dtype=float)
+    F = len(tri)
+    a, b, c = (tri[:, k] - com for k in range(3))
+    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+    num = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c)))
+    den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", a, c) * lb
+           + np.einsum("ij,ij->i", b, c) * la)
+    prob = 2.0 * np.arctan2(num, den) / (4.0 * np.pi)
+    dist = np.einsum("ij,ij->i", n, com - tri[:, 0])
+    proj = com - dist[:, None] * n
+    unstable = np.any(points_to_barycentric(tri, proj) < 0, axis=1)
+    # the neighbour across each of a triangle's three edges
+    faces = np.asarray(hull.faces)
+    nv = int(faces.max()) + 1
+    adj = np.asarray(hull.face_adjacency)
+    adj_edges = np.sort(np.asarray(hull.face_adjacency_edges), axis=1)
+    keys = adj_edges[:, 0] * nv + adj_edges[:, 1]
+    order = np.argsort(keys)
+    keys = keys[order]
+    succ = np.arange(F)
+    idx = np.flatnonzero(unstable)
+    if len(idx):
+        cen = tri[idx].mean(axis=1)
+        nn = n[idx]
+        p = proj[idx]
+        score = np.full((len(idx), 3), -np.inf)
+        across = np.zeros((len(idx), 3), dtype=int)
+        for k in range(3):
+            i1, i2 = faces[idx, k], faces[idx, (k + 1) % 3]
+            v1, v2 = hull.vertices[i1], hull.vertices[i2]
+            # orient the edge counter-clockwise about the normal, as seen from outside
+            flip = np.einsum("ij,ij->i", np.cross(v1 - cen, v2 - cen), nn) < 0
+            v1, v2 = np.where(flip[:, None], v2, v1), np.where(flip[:, None], v1, v2)
+            o1 = _orient(cen, v1, v1 + nn, p)
+            o2 = _orient(cen, v2 + nn, v2, p)
+            score[:, k] = np.minimum(o1, o2)
+            e = np.sort(np.stack([i1, i2], axis=1), axis=1)
+            at = np.clip(np.searchsorted(keys, e[:, 0] * nv + e[:, 1]), 0, len(keys) - 1)
+            pair = adj[order[at]]
+            across[:, k] = np.where(pair[:, 0] == idx, pair[:, 1], pair[:, 0])
+        # the edge whose wedge holds the projection (the nearest one, numerically)
+        succ[idx] = across[np.arange(len(idx)), np.argmax(score, axis=1)]
+    root = succ.copy()
+    for _ in range(max(1, int(np.ceil(np.log2(F + 1)))) + 1):
+        root = root[root]
+    total = np.bincount(root, weights=prob, minlength=F)
+    sinks = np.flatnonzero(total > 0)
+    merged: dict[tuple, list] = {}
+    for s in sinks:
+        key = tuple(np.around(n[s], decimals=3))
+        if key in merged:
+            merged[key][1] += total[s]
+        else:
+            merged[key] = [n[s], total[s]]
+    downs = np.array([v[0] for v in merged.values()]).reshape(-1, 3)
+    probs = np.array([v[1] for v in merged.values()], dtype=float)
+    first = np.argsort(-probs, kind="stable")
+    return downs[first], probs[first]
+
+
+def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Row-wise orientation of d against the plane through a, b, c: det[a−d, b−d, c−d]
+    (positive above)."""
+    return np.einsum("ij,ij->i", a - d, np.cross(b - d, c - d))
 
 
 #: ``--rest-on auto`` takes a pose flat on a planar face over the most probable one when
@@ -200,10 +288,14 @@ def preferred_pose(poses: list[StablePose]) -> StablePose:
     return best
 
 
-def _snap_roll(part, face, down: np.ndarray) -> np.ndarray:
+def _snap_roll(part, face, downs) -> np.ndarray:
     """A part lying on a cylinder can roll: take, of the directions the cylinder
-    candidates use (every 45° about the axis, see contacts.py), the one nearest
-    ``down``, so that one of those candidates closes horizontally."""
+    candidates use (every 45° about the axis, see contacts.py), the one nearest the
+    most probable rolling position, so that one of those candidates closes
+    horizontally.  ``downs`` are the most probable positions; when several are equally
+    probable (a solid of revolution: every roll the same), the direction counted first
+    from the cylinder's reference wins, so the answer does not hang on the order in
+    which the hull's facets were found."""
     from .contacts import CYLINDER_DIRECTIONS, _reference
 
     axis = unit(face.axis)
@@ -214,7 +306,7 @@ def _snap_roll(part, face, down: np.ndarray) -> np.ndarray:
         t = np.pi * k / CYLINDER_DIRECTIONS
         options.append(np.cos(t) * ref + np.sin(t) * other)
     options = np.array(options)
-    return options[int(np.argmax(options @ down))]
+    return options[min(int(np.argmax(options @ d)) for d in np.atleast_2d(downs))]
 
 
 def place(
