@@ -154,13 +154,53 @@ class RayCaster:
 
     def free_distance(self, points: np.ndarray, direction, start: float = 0.0, limit: float = np.inf) -> np.ndarray:
         """For each point (k, 3): distance s > start to the first crossing along direction
-        (np.inf where the line leaves the part for good), capped at ``limit``."""
-        out = np.full(len(np.atleast_2d(points)), limit, dtype=float)
-        for i, hits in enumerate(self.crossings(points, direction)):
-            ahead = hits[hits > start]
-            if len(ahead):
-                out[i] = min(limit, float(ahead[0]))
+        (np.inf where the line leaves the part for good), capped at ``limit``.
+
+        With a finite ``limit`` only the triangles whose boxes meet the box swept by the
+        segments are tested (finger access looks a few mm ahead of a face: a handful of
+        a part's triangles), with no index to build for the direction."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        out = np.full(len(pts), limit, dtype=float)
+        if not np.isfinite(limit) or len(self.tris) == 0 or len(pts) == 0:
+            for i, hits in enumerate(self.crossings(pts, direction)):
+                ahead = hits[hits > start]
+                if len(ahead):
+                    out[i] = min(limit, float(ahead[0]))
+            return out
+        d = unit(direction)
+        pad = 1e-9 * self.scale
+        ends = pts + limit * d
+        lo = np.minimum(pts.min(axis=0), ends.min(axis=0)) - pad
+        hi = np.maximum(pts.max(axis=0), ends.max(axis=0)) + pad
+        tri_lo, tri_hi = self._tri_boxes()
+        near = np.flatnonzero(np.all(tri_hi >= lo, axis=1) & np.all(tri_lo <= hi, axis=1))
+        if len(near) == 0:
+            return out
+        tris = self.tris[near]
+        u, v = plane_basis(d)
+        pu, pv = tris @ u, tris @ v
+        lo_u, hi_u = pu.min(axis=1) - pad, pu.max(axis=1) + pad
+        lo_v, hi_v = pv.min(axis=1) - pad, pv.max(axis=1) + pad
+        qu, qv = pts @ u, pts @ v
+        # (points × triangles) box tests, in slices that keep the mask near 4 M entries
+        chunk = max(1, 4_000_000 // len(near))
+        for a in range(0, len(pts), chunk):
+            su, sv = qu[a:a + chunk, None], qv[a:a + chunk, None]
+            qi, ti = np.nonzero((lo_u <= su) & (hi_u >= su) & (lo_v <= sv) & (hi_v >= sv))
+            if len(qi) == 0:
+                continue
+            qi = qi + a
+            s, ok = _moller_trumbore(tris[ti], pts[qi], d)
+            ok &= (s > start) & (s < limit)
+            np.minimum.at(out, qi[ok], s[ok])
         return out
+
+    def _tri_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The triangles' axis-aligned boxes (m, 3) low and high (built once)."""
+        boxes = self.__dict__.get("_tri_box")
+        if boxes is None:
+            boxes = self._tri_box = (self.tris.min(axis=1), self.tris.max(axis=1))
+        return boxes
 
 
 def _moller_trumbore(tris: np.ndarray, origins: np.ndarray, d: np.ndarray):
