@@ -189,9 +189,14 @@ def coarse_grips(
 
 
 def pose_grip(part: Part, cand: Candidate, ev: Evaluation, gripper: Gripper, placement: Placement | None,
-              tolerances: Tolerances = DEFAULT_TOLERANCES, *, load=None, options=None, scene=None, ray=None) -> Evaluation:
+              tolerances: Tolerances = DEFAULT_TOLERANCES, *, load=None, options=None, scene=None, ray=None,
+              refine: bool = True) -> Evaluation:
     """Complete a pending grip evaluation: concrete grasp poses with the finger, palm,
-    table, contact and holding checks of :mod:`gripselect.poses`."""
+    table, contact and holding checks of :mod:`gripselect.poses`.
+
+    ``refine``: see :func:`gripselect.poses.grasp_poses`; the details then say how many
+    approaches were near misses a refinement could try (``near_misses``, without it)
+    or how many refined directions were tried (``approaches_refined``)."""
     from .poses import GraspOptions, grasp_poses
 
     if not ev.pending:
@@ -199,10 +204,16 @@ def pose_grip(part: Part, cand: Candidate, ev: Evaluation, gripper: Gripper, pla
     options = options or GraspOptions()
     checks = list(ev.checks) + ["contact", "access", "collision"] + (["table"] if placement is not None else [])
     checks += ["holding"] if load is not None else []
-    found, trials = grasp_poses(part, cand, gripper, placement, scene, ray, options, tolerances, load)
+    report: dict = {}
+    found, trials = grasp_poses(part, cand, gripper, placement, scene, ray, options, tolerances, load,
+                                refine=refine, report=report)
     details = dict(ev.details)
     details["approaches_tried"] = len(trials)
     details["approaches_feasible"] = sum(1 for t in trials if not t.failures)
+    if report.get("refined"):
+        details["approaches_refined"] = report["refined"]
+    elif report.get("near_misses") and not refine:
+        details["near_misses"] = report["near_misses"]
     failures = list(ev.failures)
     if not found:
         failures.extend(_summarise(trials, "approaches"))

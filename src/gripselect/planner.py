@@ -159,7 +159,7 @@ class _Handover:
     in the plan (their index counts on from the table's poses).
     """
 
-    def __init__(self, by_id, gripper, vise, clearance, repose):
+    def __init__(self, by_id, gripper, vise, clearance, repose, cache: dict | None = None):
         self.by_id = by_id
         self.gripper = gripper
         self.vise = vise
@@ -168,17 +168,27 @@ class _Handover:
         self.extra: dict[int, list] = {}
         self.conflicts: dict[tuple[int, int], object] = {}
         self._tried: set = set()
+        # the test of one grasp pose against one clamp pose, kept across the plan's
+        # passes (the refined second pass meets the same pose pairs again)
+        self._cache = {} if cache is None else cache
 
-    def __call__(self, grip: Evaluation, clamp: Evaluation):
+    def _conflict(self, cg, gp, cc, cp):
         from .handover import conflict
 
+        key = (id(gp), id(cp))
+        hit = self._cache.get(key)
+        if hit is None or hit[0] is not gp or hit[1] is not cp:
+            hit = self._cache[key] = (gp, cp, conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance))
+        return hit[2]
+
+    def __call__(self, grip: Evaluation, clamp: Evaluation):
         cg, cc = self.by_id[grip.candidate], self.by_id[clamp.candidate]
         if not grip.poses or not clamp.poses:
             return None, (0 if grip.poses else None), (0 if clamp.poses else None)
         first = None
         for j, cp in enumerate(clamp.poses):
             for i, gp in enumerate(list(grip.poses) + self.extra.get(grip.candidate, [])):
-                why = conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance)
+                why = self._conflict(cg, gp, cc, cp)
                 if why is None:
                     return None, i, j
                 first = first or why
@@ -189,7 +199,7 @@ class _Handover:
                     continue
                 self._tried.add(key)
                 for gp in self.repose(cg, cp):
-                    if conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance) is None:
+                    if self._conflict(cg, gp, cc, cp) is None:
                         extra = self.extra.setdefault(grip.candidate, [])
                         extra.append(gp)
                         return None, len(grip.poses) + len(extra) - 1, j
@@ -553,77 +563,123 @@ def plan(
     held, posed_grips = _memo(part, grip_key, lambda: (g, {}))
     if held is not g:
         posed_grips = {}
+    # approaches are posed at the coarse step first; only when that selects nothing are
+    # the directions next to the near misses refined (a second pass, see below)
+    refined = [False]
+    reposed_near = [0]  # near misses of the hand-over's re-posed grasps, in the first pass
 
     def complete_grip(ev):
-        hit = posed_grips.get(ev.candidate)
+        refine = refined[0] and ev.candidate in refinable
+        key = (ev.candidate, "refined") if refine else ev.candidate
+        hit = posed_grips.get(key)
         if hit is not None:
             return hit
         t = time.perf_counter()
         posed[0] += 1
         say("pose", f"posing grip #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_grip(part, by_id[ev.candidate], ev, g, placement, tolerances, load=load, options=grasp_options,
-                        scene=scene, ray=ray)
+                        scene=scene, ray=ray, refine=refine)
         posing_time[0] += time.perf_counter() - t
-        posed_grips[ev.candidate] = out
+        posed_grips[key] = out
         return out
 
+    posed_clamps: dict[int, Evaluation] = {}
+
     def complete_clamp(ev):
+        hit = posed_clamps.get(ev.candidate)
+        if hit is not None:
+            return hit
         t = time.perf_counter()
         posed[0] += 1
         say("pose", f"posing clamp #{ev.candidate} ({posed[0]} of {pending} posed)")
         out = pose_clamp(part, by_id[ev.candidate], ev, v, exposed, tolerances, scene=scene)
         posing_time[0] += time.perf_counter() - t
+        posed_clamps[ev.candidate] = out
         return out
 
+    refinable: set[int] = set()
+    first_g, first_c = coarse_g, coarse_c
     if eager:
-        coarse_g = [complete_grip(e) for e in coarse_g] if coarse_g is not None else None
-        coarse_c = [complete_clamp(e) for e in coarse_c] if coarse_c is not None else None
+        coarse_g = [complete_grip(e) for e in first_g] if first_g is not None else None
+        coarse_c = [complete_clamp(e) for e in first_c] if first_c is not None else None
     timings["filter"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     grip_score, clamp_score, grip_bound_of, clamp_bound_of = _scorers(part, by_id, g, v, load, scoring, geometry)
-    rank_g = Ranking(coarse_g, grip_score, grip_bound_of, complete_grip) if coarse_g is not None else None
-    rank_c = Ranking(coarse_c, clamp_score, clamp_bound_of, complete_clamp) if coarse_c is not None else None
     timings["score"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     posing_time[0] = 0.0
 
-    ho = None
-    if handover == "faces":
-        def interferes(grip: Evaluation, clamp: Evaluation):
-            return _faces_interference(by_id[grip.candidate], grip, by_id[clamp.candidate], clamp, g, v)
-    else:
-        from .poses import Floor, grasp_poses
+    from .poses import Floor, grasp_poses
 
-        tops: dict[int, float] = {}
+    tops: dict[int, float] = {}
 
-        def repose(cand, cpose):
-            opts = grasp_options or GraspOptions()
-            # the fingertips clear the jaw tops by the table clearance, and the pads' lower
-            # edge (tip_margin above the tips) the jaws' patches by the hand-over clearance
-            lift = max(opts.table_clearance, handover_clearance - g.tip_margin)
-            height = v.grip_band + lift
-            # every gripper point stays above that height, so a part whose top in this clamp
-            # pose is not above it cannot be touched there: no search
-            if id(cpose) not in tops:
-                from .geometry import transform_points
+    reposed: dict = {}  # (candidate, clamp pose) -> (clamp pose, poses, near misses) of the first pass
 
-                tops[id(cpose)] = float(transform_points(np.asarray(cpose.part2vise), part.vertices)[:, 2].max())
-            if tops[id(cpose)] <= height + tolerances.linear_mm:
-                return []
-            t = time.perf_counter()
-            say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
-            c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
-            floor = Floor("vise jaws", c2v, height, g.retreat)
-            found, _ = grasp_poses(part, cand, g, placement, scene, ray, opts, tolerances, load, floors=(floor,))
-            posing_time[0] += time.perf_counter() - t
-            return found
+    def repose(cand, cpose):
+        opts = grasp_options or GraspOptions()
+        # the fingertips clear the jaw tops by the table clearance, and the pads' lower
+        # edge (tip_margin above the tips) the jaws' patches by the hand-over clearance
+        lift = max(opts.table_clearance, handover_clearance - g.tip_margin)
+        height = v.grip_band + lift
+        # every gripper point stays above that height, so a part whose top in this clamp
+        # pose is not above it cannot be touched there: no search
+        if id(cpose) not in tops:
+            from .geometry import transform_points
 
-        ho = _Handover(by_id, g, v, handover_clearance, repose if geometry else None)
-        interferes = ho
+            tops[id(cpose)] = float(transform_points(np.asarray(cpose.part2vise), part.vertices)[:, 2].max())
+        if tops[id(cpose)] <= height + tolerances.linear_mm:
+            return []
+        key = (cand.id, id(cpose))
+        hit = reposed.get(key)
+        if hit is not None and hit[0] is cpose and (not refined[0] or not hit[2]):
+            return hit[1]  # the second pass: nothing near to refine, the same poses
+        t = time.perf_counter()
+        say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
+        c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
+        floor = Floor("vise jaws", c2v, height, g.retreat)
+        report: dict = {}
+        found, _ = grasp_poses(part, cand, g, placement, scene, ray, opts, tolerances, load, floors=(floor,),
+                               refine=refined[0], report=report)
+        if not refined[0]:
+            reposed_near[0] += report.get("near_misses", 0)
+            reposed[key] = (cpose, found, report.get("near_misses", 0))
+        posing_time[0] += time.perf_counter() - t
+        return found
 
-    selection = select(rank_g, rank_c, None, None, interferes)
+    pair_cache: dict = {}
+
+    def run(coarse_g, coarse_c):
+        rank_g = Ranking(coarse_g, grip_score, grip_bound_of, complete_grip) if coarse_g is not None else None
+        rank_c = Ranking(coarse_c, clamp_score, clamp_bound_of, complete_clamp) if coarse_c is not None else None
+        ho = None
+        if handover == "faces":
+            def interferes(grip: Evaluation, clamp: Evaluation):
+                return _faces_interference(by_id[grip.candidate], grip, by_id[clamp.candidate], clamp, g, v)
+        else:
+            ho = _Handover(by_id, g, v, handover_clearance, repose if geometry else None, cache=pair_cache)
+            interferes = ho
+        return select(rank_g, rank_c, None, None, interferes), rank_g, rank_c, ho
+
+    selection, rank_g, rank_c, ho = run(coarse_g, coarse_c)
+    if selection.status in ("no_grip", "no_handover") and rank_g is not None and geometry:
+        # nothing selected at the coarse step: refine the approaches next to the near
+        # misses (a feasible window can be narrower than the step) and select again
+        refinable.update(e.candidate for e in rank_g.evaluations() if not e.poses and e.details.get("near_misses"))
+        if refinable or (selection.status == "no_handover" and reposed_near[0]):
+            refined[0] = True
+            if eager:
+                coarse_g = [complete_grip(e) for e in first_g]
+            again = run(coarse_g if eager else first_g, coarse_c if eager else first_c)
+            step = (grasp_options or GraspOptions()).approach_step_deg
+            from .poses import REFINE_STEP_DEG
+
+            notes.append(f"nothing was selected with approaches {step:g}° apart: the approaches next to the near misses "
+                         f"were tried {REFINE_STEP_DEG:g}° apart ({len(refinable)} grips"
+                         + (", and the grasps re-posed above the vise jaws" if selection.status == "no_handover" else "")
+                         + f"), and the selection is {again[0].status}")
+            selection, rank_g, rank_c, ho = again
     if ho is not None and ho.extra and rank_g is not None:
         rank_g.extend_poses(ho.extra)
     grips = tuple(rank_g.evaluations()) if rank_g is not None else None

@@ -274,8 +274,17 @@ def grasp_poses(
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     load: Load | None = None,
     floors: Sequence["Floor"] = (),
+    refine: bool = True,
+    report: dict | None = None,
 ) -> tuple[list[GraspPose], list[PoseTrial]]:
     """Feasible grasp poses for a candidate (best first) and every pose tried.
+
+    ``refine``: with no feasible approach at the coarse step, try the directions
+    REFINE_STEP_DEG apart around each near miss (an approach whose pad found a place and
+    failed only by a collision).  The planner first poses without it and refines only
+    when nothing is selected.  ``report`` (a dict) receives ``near_misses`` (how many
+    approaches were near misses) and ``refined`` (how many refined directions were
+    tried).
 
     With a ``load`` each pose is also judged by the mechanics (``slips`` when the
     patches cannot hold it) and ranked by :func:`pose_quality`.
@@ -335,6 +344,7 @@ def grasp_poses(
         if math.hypot(up[0], up[2]) > 1e-9:
             phi0 = math.atan2(-up[2], -up[0])
     needed = gripper.pad_thickness + gripper.finger_thickness + gap
+    half_w, half_h = gripper.pad_width / 2, gripper.pad_height / 2
     budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
 
     def approach(phi_deg: float) -> tuple[PoseTrial | None, bool]:
@@ -390,7 +400,9 @@ def grasp_poses(
             for side, (gap_pts, free) in enumerate(access):
                 if len(gap_pts) == 0:
                     continue
-                inside = shapely.contains_xy(pad, gap_pts[:, 0], gap_pts[:, 1])
+                # inside the pad rectangle (its interior, as shapely's contains_xy)
+                rel = gap_pts - p
+                inside = (np.abs(rel @ x2) < half_w) & (np.abs(rel @ z2) < half_h)
                 if inside.any():
                     worst = float(free[inside].min())
                     if worst < needed:
@@ -401,15 +413,18 @@ def grasp_poses(
             if access_failure and not full:
                 return access_failure, None
             # (polygons only: a snap-rounded overlay can leave stray lines and points)
-            patch_a = _polygonal(pad.intersection(region_a, grid_size=tolerances.linear_mm * 1e-3))
-            patch_b = _polygonal(pad.intersection(region_b, grid_size=tolerances.linear_mm * 1e-3))
+            # a pad wholly on a face is its own patch (no overlay; the common case on a
+            # large face), else the overlay, snap-rounded
+            patch_a = _patch(pad, region_a, tolerances)
+            patch_b = patch_a if region_b is region_a else _patch(pad, region_b, tolerances)
             failures: list[tuple[str, str]] = []
             # the squeeze passes where the two patches face each other: on two flat faces the
             # pads' pressure resultants must line up, so the width and the force that count are
             # those of the patches' common part (a line contact is judged on its own patch)
             carrying = (patch_a, patch_b)
             if not lines[0] and not lines[1]:
-                common = patch_a.intersection(patch_b, grid_size=tolerances.linear_mm * 1e-3)
+                common = patch_a if patch_a is patch_b else patch_a.intersection(
+                    patch_b, grid_size=tolerances.linear_mm * 1e-3)
                 carrying = (common, common)
             widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
             force = pad_force(gripper, carrying, lines)
@@ -517,7 +532,9 @@ def grasp_poses(
     # a feasible window narrower than the step can fall between two directions that
     # both collide: with none feasible, try the directions REFINE_STEP_DEG apart
     # around each whose pad found a place but failed only by a collision
-    if not poses and near_misses and step > REFINE_STEP_DEG + 1e-9:
+    refinable = not poses and near_misses and step > REFINE_STEP_DEG + 1e-9
+    extra = []
+    if refinable and refine:
         tried = {round(k * 360.0 / n_dirs, 6) for k in range(n_dirs)}
         fine = max(1, int(math.ceil(step / REFINE_STEP_DEG)))
         extra = sorted({round((phi + s * step / fine) % 360.0, 6) for phi in near_misses
@@ -526,6 +543,9 @@ def grasp_poses(
             trial, _ = approach(phi_deg)
             if trial is not None:
                 trials.append(trial)
+    if report is not None:
+        report["near_misses"] = len(near_misses) if refinable else 0
+        report["refined"] = len(extra)
     poses.sort(key=lambda q: (-significant(q.quality), q.approach_deg))
     return poses[: options.max_poses], trials
 
@@ -628,6 +648,22 @@ def _coplanar(part: Part, index: int, tol: Tolerances) -> tuple[int, ...]:
                     groups[i] = tuple(int(j) for j in idx[same])
         memo[key] = groups
     return memo[key].get(index, ())
+
+
+def _patch(pad, region, tol: Tolerances):
+    """The part of the pad on a face region: the pad itself when it lies wholly on the
+    region (the region prepared once, as every pad of a candidate meets it), else the
+    overlay, snap-rounded, of the pad with the region clipped to the pad's box (a face
+    with many holes is cut to the few edges near the pad first)."""
+    import shapely
+
+    shapely.prepare(region)
+    if region.covers(pad):
+        return pad
+    if not region.intersects(pad):
+        return _polygonal(shapely.Polygon())
+    near = shapely.clip_by_rect(region, *pad.bounds)
+    return _polygonal(pad.intersection(near, grid_size=tol.linear_mm * 1e-3))
 
 
 def _touches(patch, region) -> bool:
