@@ -28,7 +28,7 @@ FROZEN = [
      "cut by the groove f9): the line across it is one contact of 22 mm over both (13.2), 86.3 where f7 alone gave 80.5"),
     ("io1-ug-214.stp", CDWS, "ok", ("f4",), ("f7", "f7"), ("f5", "f5"), 79.47886044407319, 52.11957757248848,
      "was no_grip on its rim; flat on f4 (13.5).  Across the hub f7 the pad hit the rim at every 15° approach; it "
-     "now backs off 4.8 mm (13.2) and the 5° refinement finds approaches the 15° step missed, so the grasp across "
+     "now backs off 4.8 mm (13.2), so the grasp across "
      "the hub, f7 with f11 (one cylinder cut by a groove, now one line contact: 13.2), scores 79.5 and beats the "
      "grasp across f11 alone (64.2) chosen before; the clamp across f5 is unchanged"),
     ("nist_ftc_11_asme1_rb.stp", TWO, "no_clamp", ("f2",), None, None, None, None,

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from flatgen import box, prism, round_bar
+from gripselect.extract import extract
 from gripselect.devices import load_gripper, load_vise
 from gripselect.handover import SAMPLE_MM, conflict, patch_distance
 from gripselect.planner import plan
@@ -148,8 +149,7 @@ def test_min_contact_width_option_and_pressure_limit():
 def test_pads_clear_of_the_jaws_patches_by_the_handover_clearance():
     # 16 x 28 x 11 standing 7 mm above the test vise's jaws: a grasp above them has its
     # pads within 5 mm of the jaws' patches (no_handover, with the measured reason), but
-    # passes with a 2 mm clearance (a setup option, task.handover_clearance).  (At 12 mm
-    # tall an approach tilted 20°, found by the 5° refinement, keeps the pads 5.4 mm off.)
+    # passes with a 2 mm clearance (a setup option, task.handover_clearance).
     part = part_of(box(16, 28, 11))
     p = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", suggest=False)
     assert p.selection.status == "no_handover"
@@ -160,6 +160,33 @@ def test_pads_clear_of_the_jaws_patches_by_the_handover_clearance():
     d = patch_distance(gc.contact2part, gc.width, gp.patches, cc.contact2part, cc.width, cp.patches)
     assert 2.0 - SAMPLE_MM / 2 - 1e-9 <= d < 5.0
     assert conflict(gc, gp, cc, cp, GRIPPER, VISE, 2.0) is None
+
+
+def test_refined_approaches_only_when_the_coarse_pass_selects_nothing():
+    # a T-section bar (stem 20 wide, 12 tall, under an 80 mm bar): a grasp across the
+    # stem hits the bar at nearly every approach (near misses)
+    import dataclasses
+
+    part = part_of(prism([(-10, 0), (10, 0), (10, 12), (40, 12), (40, 22), (-40, 22), (-40, 12), (-10, 12)], 60))
+    stem = next(c for c in extract(part) if c.kind == "planar" and c.width == pytest.approx(20.0))
+    # other grasps exist (across the bar's ends, end to end): the coarse pass selects
+    # one, and the stem's near misses are only counted, not refined
+    p = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z", suggest=False)
+    assert p.selection.status == "ok"
+    ev = p.grips[stem.id - 1]
+    assert not ev.poses and ev.details["near_misses"] > 0 and "approaches_refined" not in ev.details
+    assert ev.details["approaches_tried"] == 13
+    assert not any(n.startswith("nothing was selected") for n in p.notes)
+    # a gripper that opens only to 30 mm has the stem alone: nothing is selected at 15°,
+    # so the second pass tries 5° steps next to its near misses and says so
+    narrow = dataclasses.replace(GRIPPER, max_opening=30.0)
+    q = plan(part, gripper=narrow, vise=VISE, rest_on="-z", suggest=False)
+    ev = q.grips[stem.id - 1]
+    assert ev.details["approaches_refined"] > 0
+    assert ev.details["approaches_tried"] == 13 + ev.details["approaches_refined"]
+    assert "near_misses" not in ev.details
+    assert any(n.startswith("nothing was selected with approaches 15° apart") and "(1 grip)" in n
+               and n.endswith(f"the selection is {q.selection.status}") for n in q.notes)
 
 
 def test_handover_options_are_validated():

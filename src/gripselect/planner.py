@@ -675,10 +675,12 @@ def plan(
             step = (grasp_options or GraspOptions()).approach_step_deg
             from .poses import REFINE_STEP_DEG
 
+            which = [f"{len(refinable)} grip{'s' if len(refinable) != 1 else ''}"] if refinable else []
+            if selection.status == "no_handover" and reposed_near[0]:
+                which.append("the grasps re-posed above the vise jaws")
             notes.append(f"nothing was selected with approaches {step:g}° apart: the approaches next to the near misses "
-                         f"were tried {REFINE_STEP_DEG:g}° apart ({len(refinable)} grips"
-                         + (", and the grasps re-posed above the vise jaws" if selection.status == "no_handover" else "")
-                         + f"), and the selection is {again[0].status}")
+                         f"were tried {REFINE_STEP_DEG:g}° apart ({' and '.join(which)}), and the selection is "
+                         f"{again[0].status}")
             selection, rank_g, rank_c, ho = again
     if ho is not None and ho.extra and rank_g is not None:
         rank_g.extend_poses(ho.extra)
