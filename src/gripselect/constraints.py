@@ -190,13 +190,14 @@ def coarse_grips(
 
 def pose_grip(part: Part, cand: Candidate, ev: Evaluation, gripper: Gripper, placement: Placement | None,
               tolerances: Tolerances = DEFAULT_TOLERANCES, *, load=None, options=None, scene=None, ray=None,
-              refine: bool = True) -> Evaluation:
+              refine: bool = True, report: dict | None = None, resume: dict | None = None) -> Evaluation:
     """Complete a pending grip evaluation: concrete grasp poses with the finger, palm,
     table, contact and holding checks of :mod:`gripselect.poses`.
 
     ``refine``: see :func:`gripselect.poses.grasp_poses`; the details then say how many
     approaches were near misses a refinement could try (``near_misses``, without it)
-    or how many refined directions were tried (``approaches_refined``)."""
+    or how many refined directions were tried (``approaches_refined``).  ``report`` and
+    ``resume``: as for grasp_poses (a first pass's report resumes its search)."""
     from .poses import GraspOptions, grasp_poses
 
     if not ev.pending:
@@ -204,9 +205,9 @@ def pose_grip(part: Part, cand: Candidate, ev: Evaluation, gripper: Gripper, pla
     options = options or GraspOptions()
     checks = list(ev.checks) + ["contact", "access", "collision"] + (["table"] if placement is not None else [])
     checks += ["holding"] if load is not None else []
-    report: dict = {}
+    report = {} if report is None else report
     found, trials = grasp_poses(part, cand, gripper, placement, scene, ray, options, tolerances, load,
-                                refine=refine, report=report)
+                                refine=refine, report=report, resume=resume)
     details = dict(ev.details)
     details["approaches_tried"] = len(trials)
     details["approaches_feasible"] = sum(1 for t in trials if not t.failures)

@@ -577,10 +577,14 @@ def plan(
         t = time.perf_counter()
         posed[0] += 1
         say("pose", f"posing grip #{ev.candidate} ({posed[0]} of {pending} posed)")
+        report: dict = {}
         out = pose_grip(part, by_id[ev.candidate], ev, g, placement, tolerances, load=load, options=grasp_options,
-                        scene=scene, ray=ray, refine=refine)
+                        scene=scene, ray=ray, refine=refine, report=report,
+                        resume=posed_grips.get((ev.candidate, "resume")) if refine else None)
         posing_time[0] += time.perf_counter() - t
         posed_grips[key] = out
+        if not refine and report.get("resume") is not None:
+            posed_grips[(ev.candidate, "resume")] = report  # the refinement continues from here
         return out
 
     posed_clamps: dict[int, Evaluation] = {}
@@ -615,7 +619,7 @@ def plan(
 
     tops: dict[int, float] = {}
 
-    reposed: dict = {}  # (candidate, clamp pose) -> (clamp pose, poses, near misses) of the first pass
+    reposed: dict = {}  # (candidate, clamp pose) -> (clamp pose, poses, near misses, report) of the first pass
 
     def repose(cand, cpose):
         opts = grasp_options or GraspOptions()
@@ -635,16 +639,17 @@ def plan(
         hit = reposed.get(key)
         if hit is not None and hit[0] is cpose and (not refined[0] or not hit[2]):
             return hit[1]  # the second pass: nothing near to refine, the same poses
+        resume = hit[3] if hit is not None and hit[0] is cpose and refined[0] else None
         t = time.perf_counter()
         say("hand-over", f"re-posing grip #{cand.id} above the vise jaws")
         c2v = compose(cpose.part2vise, np.asarray(cand.contact2part))
         floor = Floor("vise jaws", c2v, height, g.retreat)
         report: dict = {}
         found, _ = grasp_poses(part, cand, g, placement, scene, ray, opts, tolerances, load, floors=(floor,),
-                               refine=refined[0], report=report)
+                               refine=refined[0], report=report, resume=resume)
         if not refined[0]:
             reposed_near[0] += report.get("near_misses", 0)
-            reposed[key] = (cpose, found, report.get("near_misses", 0))
+            reposed[key] = (cpose, found, report.get("near_misses", 0), report)
         posing_time[0] += time.perf_counter() - t
         return found
 

@@ -276,6 +276,7 @@ def grasp_poses(
     floors: Sequence["Floor"] = (),
     refine: bool = True,
     report: dict | None = None,
+    resume: dict | None = None,
 ) -> tuple[list[GraspPose], list[PoseTrial]]:
     """Feasible grasp poses for a candidate (best first) and every pose tried.
 
@@ -284,7 +285,10 @@ def grasp_poses(
     failed only by a collision).  The planner first poses without it and refines only
     when nothing is selected.  ``report`` (a dict) receives ``near_misses`` (how many
     approaches were near misses) and ``refined`` (how many refined directions were
-    tried).
+    tried), and, when the coarse step found nothing and was not refined, ``resume``:
+    the state to refine from later.  ``resume`` (such a report's) continues that
+    search with the refinement alone, as if it had run at once: the coarse trials, the
+    near misses and the slides' budget are taken over, not posed again.
 
     With a ``load`` each pose is also judged by the mechanics (``slips`` when the
     patches cannot hold it) and ranked by :func:`pose_quality`.
@@ -523,12 +527,16 @@ def grasp_poses(
         return PoseTrial(label, ()), False
 
     near_misses = []
-    for k in range(n_dirs):
-        trial, near = approach(k * 360.0 / n_dirs)
-        if trial is not None:
-            trials.append(trial)
-            if near:
-                near_misses.append(k * 360.0 / n_dirs)
+    if resume is not None and resume.get("resume") is not None:
+        coarse_trials, near_misses, budget[0] = resume["resume"]
+        trials.extend(coarse_trials)
+    else:
+        for k in range(n_dirs):
+            trial, near = approach(k * 360.0 / n_dirs)
+            if trial is not None:
+                trials.append(trial)
+                if near:
+                    near_misses.append(k * 360.0 / n_dirs)
     # a feasible window narrower than the step can fall between two directions that
     # both collide: with none feasible, try the directions REFINE_STEP_DEG apart
     # around each whose pad found a place but failed only by a collision
@@ -546,6 +554,7 @@ def grasp_poses(
     if report is not None:
         report["near_misses"] = len(near_misses) if refinable else 0
         report["refined"] = len(extra)
+        report["resume"] = (tuple(trials), tuple(near_misses), budget[0]) if refinable and not refine else None
     poses.sort(key=lambda q: (-significant(q.quality), q.approach_deg))
     return poses[: options.max_poses], trials
 
@@ -662,8 +671,14 @@ def _patch(pad, region, tol: Tolerances):
         return pad
     if not region.intersects(pad):
         return _polygonal(shapely.Polygon())
-    near = shapely.clip_by_rect(region, *pad.bounds)
-    return _polygonal(pad.intersection(near, grid_size=tol.linear_mm * 1e-3))
+    if shapely.get_num_coordinates(region) > CLIP_MIN_COORDS:
+        region = shapely.clip_by_rect(region, *pad.bounds)
+    return _polygonal(pad.intersection(region, grid_size=tol.linear_mm * 1e-3))
+
+
+#: a face region with more vertices than this is clipped to the pad's box before the
+#: overlay (a face with many holes); a simpler one is overlaid as it is
+CLIP_MIN_COORDS = 64
 
 
 def _touches(patch, region) -> bool:
