@@ -133,29 +133,6 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
     return False
 
 
-def _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp_width) -> float:
-    """A lower bound (mm) of the distance between the two sets of patches: the gap
-    between their axis-aligned bounding boxes in the part frame."""
-    def box(patches, c2p, width):
-        pts = []
-        for patch, sign in zip(patches, (1.0, -1.0)):
-            if patch is None or patch.is_empty:
-                continue
-            x0, z0, x1, z1 = patch.bounds
-            y = sign * width / 2
-            pts.append(np.array([[x, y, z] for x in (x0, x1) for z in (z0, z1)]))
-        if not pts:
-            return None
-        q = transform_points(np.asarray(c2p, dtype=float), np.vstack(pts))
-        return q.min(axis=0), q.max(axis=0)
-
-    a, b = box(grip_patches, grip_c2p, grip_width), box(clamp_patches, clamp_c2p, clamp_width)
-    if a is None or b is None:
-        return math.inf
-    gap = np.maximum(0.0, np.maximum(a[0] - b[1], b[0] - a[1]))
-    return float(np.linalg.norm(gap))
-
-
 def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> list:
     """Per contact side of a grasp or clamp: (contact y, its polygons, a thunk giving
     their boundary samples in the part, their bounding box in the part or None).  ``memo_on`` (a pose): kept on it, since the
@@ -206,44 +183,56 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     belong to, on which their boundary samples are kept for the next call."""
     import shapely
 
+    grips = _sides(grip_c2p, grip_width, grip_patches, grip_pose)
+    clamps = _sides(clamp_c2p, clamp_width, clamp_patches, clamp_pose)
     if at_least is not None:
-        bound = _box_gap(grip_patches, grip_c2p, grip_width, clamp_patches, clamp_c2p, clamp_width)
+        # the gap between the two sets' bounding boxes (the sides' boxes, kept per pose)
+        gboxes = [side[3] for side in grips if side[3] is not None]
+        cboxes = [side[3] for side in clamps if side[3] is not None]
+        if not gboxes or not cboxes:
+            return math.inf
+        glo, ghi = np.min([b[0] for b in gboxes], axis=0), np.max([b[1] for b in gboxes], axis=0)
+        clo, chi = np.min([b[0] for b in cboxes], axis=0), np.max([b[1] for b in cboxes], axis=0)
+        bound = float(np.linalg.norm(np.maximum(0.0, np.maximum(glo - chi, clo - ghi))))
         if bound >= at_least:
             return bound
 
     g2c = compose(invert(clamp_c2p), grip_c2p)  # grip contact → clamp contact
     best = math.inf
-    grips = _sides(grip_c2p, grip_width, grip_patches, grip_pose)
-    clamps = _sides(clamp_c2p, clamp_width, clamp_patches, clamp_pose)
+    # the pairs of sides nearest first (by their bounding boxes), so that the best
+    # distance shrinks early and the farther pairs are skipped
+    pairs = []
     for gy, gpolys, gbound, gbox in grips:
         for cy, cpolys, cbound, cbox in clamps:
-            if not gpolys or not cpolys:
-                continue
-            # these two sides' bounding boxes are too far apart for them to give less than
-            # the best so far (even less the sampling's allowance): skip them
-            gap = np.maximum(0.0, np.maximum(gbox[0] - cbox[1], cbox[0] - gbox[1]))
-            if float(np.linalg.norm(gap)) - SAMPLE_MM / 2 >= best:
-                continue
-            # the grip patch plane in the clamp frame: its normal is the grip's y axis
-            n = g2c[:3, 1]
-            y_plane = float(g2c[1, 3] + gy * g2c[1, 1])
-            if abs(abs(n[1]) - 1) < 1e-9 and abs(y_plane - cy) < 1e-6:
-                for gp in gpolys:  # one plane: exact, in it
-                    def moved(coords):
-                        c = np.asarray(coords)
-                        return transform_points(g2c, np.column_stack([c[:, 0], np.full(len(c), gy), c[:, 1]]))[:, [0, 2]]
+            if gpolys and cpolys:
+                gap = np.maximum(0.0, np.maximum(gbox[0] - cbox[1], cbox[0] - gbox[1]))
+                pairs.append((float(np.linalg.norm(gap)), len(pairs), (gy, gpolys, gbound), (cy, cpolys, cbound)))
+    pairs.sort(key=lambda t: t[:2])
+    for box_gap, _, (gy, gpolys, gbound), (cy, cpolys, cbound) in pairs:
+        # these two sides' bounding boxes are too far apart for them to give less than
+        # the best so far (even less the sampling's allowance): skip them
+        if box_gap - SAMPLE_MM / 2 >= best:
+            continue
+        # the grip patch plane in the clamp frame: its normal is the grip's y axis
+        n = g2c[:3, 1]
+        y_plane = float(g2c[1, 3] + gy * g2c[1, 1])
+        if abs(abs(n[1]) - 1) < 1e-9 and abs(y_plane - cy) < 1e-6:
+            for gp in gpolys:  # one plane: exact, in it
+                def moved(coords):
+                    c = np.asarray(coords)
+                    return transform_points(g2c, np.column_stack([c[:, 0], np.full(len(c), gy), c[:, 1]]))[:, [0, 2]]
 
-                    poly = shapely.Polygon(moved(gp.exterior.coords), [moved(r.coords) for r in gp.interiors])
-                    for cp in cpolys:
-                        best = min(best, float(poly.distance(cp)))
-                continue
-            # two planes: the least distance between two plane regions that do not meet is
-            # reached at a boundary point of one of them, so each one's boundary samples
-            # against the other's exact polygons (less the boundary sampling's error)
-            if _cross(gpolys, gy, cpolys, cy, g2c):
-                return 0.0
-            d = min(_to_polygons(gbound(), clamp_c2p, cy, cpolys), _to_polygons(cbound(), grip_c2p, gy, gpolys))
-            best = min(best, max(0.0, d - SAMPLE_MM / 2))
+                poly = shapely.Polygon(moved(gp.exterior.coords), [moved(r.coords) for r in gp.interiors])
+                for cp in cpolys:
+                    best = min(best, float(poly.distance(cp)))
+            continue
+        # two planes: the least distance between two plane regions that do not meet is
+        # reached at a boundary point of one of them, so each one's boundary samples
+        # against the other's exact polygons (less the boundary sampling's error)
+        if _cross(gpolys, gy, cpolys, cy, g2c):
+            return 0.0
+        d = min(_to_polygons(gbound(), clamp_c2p, cy, cpolys), _to_polygons(cbound(), grip_c2p, gy, gpolys))
+        best = min(best, max(0.0, d - SAMPLE_MM / 2))
     return best
 
 
