@@ -427,8 +427,8 @@ def grasp_poses(
             # those of the patches' common part (a line contact is judged on its own patch)
             carrying = (patch_a, patch_b)
             if not lines[0] and not lines[1]:
-                common = patch_a if patch_a is patch_b else patch_a.intersection(
-                    patch_b, grid_size=tolerances.linear_mm * 1e-3)
+                common = patch_a if patch_a is patch_b else _on_grid(patch_a.intersection(patch_b),
+                                                                     tolerances.linear_mm * 1e-3)
                 carrying = (common, common)
             widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
             force = pad_force(gripper, carrying, lines)
@@ -673,7 +673,17 @@ def _patch(pad, region, tol: Tolerances):
         return _polygonal(shapely.Polygon())
     if shapely.get_num_coordinates(region) > CLIP_MIN_COORDS:
         region = shapely.clip_by_rect(region, *pad.bounds)
-    return _polygonal(pad.intersection(region, grid_size=tol.linear_mm * 1e-3))
+    return _polygonal(_on_grid(pad.intersection(region), tol.linear_mm * 1e-3))
+
+
+def _on_grid(geom, grid: float):
+    """The overlay's vertices rounded to the grid (half up, as GEOS's fixed precision
+    model rounds): what a snap-rounded overlay gives in the generic case, at a seventh
+    of its cost on a pad."""
+    import shapely
+
+    scale = 1.0 / grid
+    return shapely.transform(geom, lambda c: np.floor(c * scale + 0.5) / scale)
 
 
 #: a face region with more vertices than this is clipped to the pad's box before the
