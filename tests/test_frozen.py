@@ -48,6 +48,10 @@ FROZEN = [
     ("0-1-3-10-10-23.step", TWO, "no_handover", ("f14",), None, ("f2", "f5"), None, 45.62700408849431,
      "was no_grip: the 22 mm pads cover under 25 % of this 10 mm MFCAD part's faces; contact is now judged by "
      "force (13.3) and grips exist, but none hands over into the vise: no_handover (13.4)"),
+    # (a pad's overlay with one of this part's faces is near-degenerate: the plain overlay
+    # raises a TopologyException and the snap-rounded one must take over, see poses._overlay)
+    ("gehause_rohteil.stp", ("franka-hand", "cdws-vise"), "ok", ("f21", "f32", "f43", "f48", "f64", "f65", "f71"),
+     ("f12", "f45"), ("f48", "f85"), 60.91435613013272, 64.97538560419773, None),
 ]
 
 

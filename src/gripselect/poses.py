@@ -419,16 +419,23 @@ def grasp_poses(
             # (polygons only: a snap-rounded overlay can leave stray lines and points)
             # a pad wholly on a face is its own patch (no overlay; the common case on a
             # large face), else the overlay, snap-rounded
-            patch_a = _patch(pad, region_a, tolerances)
-            patch_b = patch_a if region_b is region_a else _patch(pad, region_b, tolerances)
+            grid = tolerances.linear_mm * 1e-3
+            gridded: list = []
+
+            def on_grid_pad():
+                if not gridded:
+                    gridded.append(_on_grid(pad, grid))
+                return gridded[0]
+
+            patch_a = _patch(pad, region_a, grid, on_grid_pad)
+            patch_b = patch_a if region_b is region_a else _patch(pad, region_b, grid, on_grid_pad)
             failures: list[tuple[str, str]] = []
             # the squeeze passes where the two patches face each other: on two flat faces the
             # pads' pressure resultants must line up, so the width and the force that count are
             # those of the patches' common part (a line contact is judged on its own patch)
             carrying = (patch_a, patch_b)
             if not lines[0] and not lines[1]:
-                common = patch_a if patch_a is patch_b else _on_grid(patch_a.intersection(patch_b),
-                                                                     tolerances.linear_mm * 1e-3)
+                common = patch_a if patch_a is patch_b else _overlay(patch_a, patch_b, grid)
                 carrying = (common, common)
             widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
             force = pad_force(gripper, carrying, lines)
@@ -659,21 +666,38 @@ def _coplanar(part: Part, index: int, tol: Tolerances) -> tuple[int, ...]:
     return memo[key].get(index, ())
 
 
-def _patch(pad, region, tol: Tolerances):
-    """The part of the pad on a face region: the pad itself when it lies wholly on the
-    region (the region prepared once, as every pad of a candidate meets it), else the
-    overlay, snap-rounded, of the pad with the region clipped to the pad's box (a face
-    with many holes is cut to the few edges near the pad first)."""
+def _overlay(a, b, grid: float):
+    """a ∩ b with its vertices on the grid: a plain overlay rounded to the grid (see
+    _on_grid), or GEOS's snap-rounded overlay when the plain one fails on a
+    near-degenerate input (a TopologyException) or its rounding is not valid."""
+    import shapely
+
+    try:
+        out = _on_grid(a.intersection(b), grid)
+        if shapely.is_valid(out):
+            return out
+    except shapely.errors.GEOSException:
+        pass
+    # (rounding can also leave a sliver that crosses itself: then the robust overlay)
+    return a.intersection(b, grid_size=grid)
+
+
+def _patch(pad, region, grid: float, on_grid_pad):
+    """The part of the pad on a face region: the pad itself (on the grid:
+    ``on_grid_pad()``) when it lies wholly on the region (the region prepared once, as
+    every pad of a candidate meets it), else the overlay of the pad with the region,
+    clipped first to the pad's box when the region is complex (a face with many holes
+    is cut to the few edges near the pad)."""
     import shapely
 
     shapely.prepare(region)
     if region.covers(pad):
-        return pad
+        return on_grid_pad()
     if not region.intersects(pad):
         return _polygonal(shapely.Polygon())
     if shapely.get_num_coordinates(region) > CLIP_MIN_COORDS:
         region = shapely.clip_by_rect(region, *pad.bounds)
-    return _polygonal(_on_grid(pad.intersection(region), tol.linear_mm * 1e-3))
+    return _polygonal(_overlay(pad, region, grid))
 
 
 def _on_grid(geom, grid: float):
