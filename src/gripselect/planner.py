@@ -674,6 +674,7 @@ def plan(
         refinable.update(e.candidate for e in rank_g.evaluations() if not e.poses and e.details.get("near_misses"))
         if refinable or (selection.status == "no_handover" and reposed_near[0]):
             refined[0] = True
+            pending += len(refinable)  # (the progress line counts the refined grips too)
             if eager:
                 coarse_g = [complete_grip(e) for e in first_g]
             again = run(coarse_g if eager else first_g, coarse_c if eager else first_c)
