@@ -6,8 +6,10 @@ Run from the repository root::
 
 The default section, **compare**, measures issue 14's targets twice in one run: on a
 checkout of ``--baseline`` (default 68f406b, before the work on speed) and on this tree,
-each part in a fresh process, and prints before, after and their ratio (on a busy
-machine the ratios, not the absolute times, are the figures to read)::
+each part in a fresh process, before and after in turn and ``--repeat`` times (the
+fastest run of each side kept, so that a drifting load is not charged to one side), and
+prints before, after and their ratio (on a busy machine the ratios, not the absolute
+times, are the figures to read)::
 
     .venv/bin/python benchmarks/speed.py [--quick] [--baseline REV]
 
@@ -622,14 +624,27 @@ def compare_section(opts) -> dict:
         tmp = Path(tmp)
         trees = {"before": _baseline_tree(opts.baseline, tmp), "after": None}
         try:
+            # each part: before, after, before, after, … (--repeat rounds), the fastest
+            # run of each side kept: on a shared machine the load drifts over minutes,
+            # and measuring one side after the other would charge the drift to a side
+            for label in trees:
+                out[label] = {"parts": []}
+            for f in files:
+                best: dict = {}
+                for _ in range(max(1, opts.repeat)):
+                    for label, src in trees.items():
+                        r = measure(f, opts, src=src, timeout=opts.budget)
+                        if r.get("ok"):
+                            r["planning_s"] = r["total_s"] - r["timings"]["read"]
+                        kept = best.get(label)
+                        if kept is None or (r.get("ok") and (not kept.get("ok") or r["total_s"] < kept["total_s"])):
+                            best[label] = r
+                        print(f"  compare {label}: {f.name}: {r.get('total_s', r.get('error'))}", file=sys.stderr,
+                              flush=True)
+                for label in trees:
+                    out[label]["parts"].append(best[label])
             for label, src in trees.items():
-                side: dict = {"parts": []}
-                for f in files:
-                    r = measure(f, opts, src=src, timeout=opts.budget)
-                    if r.get("ok"):
-                        r["planning_s"] = r["total_s"] - r["timings"]["read"]
-                    side["parts"].append(r)
-                    print(f"  compare {label}: {f.name}: {r.get('total_s', r.get('error'))}", file=sys.stderr, flush=True)
+                side = out[label]
                 side["startup"] = _startup(src)
                 text, nfaces = boss_plate(8 if opts.quick else 63)
                 plate = tmp / "boss_plate.flat"
@@ -754,6 +769,8 @@ def main(argv=None) -> int:
                     "targets, before and after in one run; the default), corpus, scaling, throughput")
     ap.add_argument("--plate-budget", type=float, default=120.0, help="compare: seconds the boss plate may take "
                     "(default 120; the baseline needs more than 900)")
+    ap.add_argument("--repeat", type=int, default=2, help="compare: rounds of before/after per part; the fastest "
+                    "run of each side is kept (default 2)")
     ap.add_argument("--baseline", default=DEFAULT_BASELINE, help="compare: the git revision measured as 'before' "
                     f"(default {DEFAULT_BASELINE}, before issues 13 and 14)")
     ap.add_argument("--budget", type=float, default=900.0, help="scaling: seconds plan() may take per part "
