@@ -416,9 +416,8 @@ def grasp_poses(
             access_failure = [("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)")] if tight else []
             if access_failure and not full:
                 return access_failure, None
-            # (polygons only: a snap-rounded overlay can leave stray lines and points)
-            # a pad wholly on a face is its own patch (no overlay; the common case on a
-            # large face), else the overlay, snap-rounded
+            # the pad on each face (see _patch: the pad itself when wholly on the face, else
+            # the overlay, on the grid; polygons only, as an overlay can leave stray lines)
             grid = tolerances.linear_mm * 1e-3
             gridded: list = []
 

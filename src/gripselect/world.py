@@ -212,13 +212,18 @@ def _quasi_static(hull, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             v1, v2 = np.where(flip[:, None], v2, v1), np.where(flip[:, None], v1, v2)
             o1 = _orient(cen, v1, v1 + nn, p)
             o2 = _orient(cen, v2 + nn, v2, p)
-            score[:, k] = np.minimum(o1, o2)
             e = np.sort(np.stack([i1, i2], axis=1), axis=1)
-            at = np.clip(np.searchsorted(keys, e[:, 0] * nv + e[:, 1]), 0, len(keys) - 1)
-            pair = adj[order[at]]
+            want = e[:, 0] * nv + e[:, 1]
+            at = np.clip(np.searchsorted(keys, want), 0, max(len(keys) - 1, 0))
+            found = (keys[at] == want) if len(keys) else np.zeros(len(idx), dtype=bool)
+            pair = adj[order[at]] if len(keys) else np.zeros((len(idx), 2), dtype=int)
             across[:, k] = np.where(pair[:, 0] == idx, pair[:, 1], pair[:, 0])
+            # (an edge with no neighbour, in a hull that is not closed, is never crossed)
+            score[:, k] = np.where(found, np.minimum(o1, o2), -np.inf)
         # the edge whose wedge holds the projection (the nearest one, numerically)
-        succ[idx] = across[np.arange(len(idx)), np.argmax(score, axis=1)]
+        pick = np.argmax(score, axis=1)
+        crossed = np.isfinite(score[np.arange(len(idx)), pick])
+        succ[idx[crossed]] = across[np.arange(len(idx)), pick][crossed]
     root = succ.copy()
     for _ in range(max(1, int(np.ceil(np.log2(F + 1)))) + 1):
         root = root[root]
