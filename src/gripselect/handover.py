@@ -133,6 +133,11 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
     return False
 
 
+def _gap(a, b) -> float:
+    """The distance (mm) between two axis-aligned boxes (low, high), 0 when they meet."""
+    return float(np.linalg.norm(np.maximum(0.0, np.maximum(a[0] - b[1], b[0] - a[1]))))
+
+
 def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> list:
     """Per contact side of a grasp or clamp: (contact y, its polygons, a thunk giving
     their boundary samples in the part, their bounding box in the part or None).  ``memo_on`` (a pose): kept on it, since the
@@ -193,7 +198,7 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
             return math.inf
         glo, ghi = np.min([b[0] for b in gboxes], axis=0), np.max([b[1] for b in gboxes], axis=0)
         clo, chi = np.min([b[0] for b in cboxes], axis=0), np.max([b[1] for b in cboxes], axis=0)
-        bound = float(np.linalg.norm(np.maximum(0.0, np.maximum(glo - chi, clo - ghi))))
+        bound = _gap((glo, ghi), (clo, chi))
         if bound >= at_least:
             return bound
 
@@ -205,8 +210,7 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     for gy, gpolys, gbound, gbox in grips:
         for cy, cpolys, cbound, cbox in clamps:
             if gpolys and cpolys:
-                gap = np.maximum(0.0, np.maximum(gbox[0] - cbox[1], cbox[0] - gbox[1]))
-                pairs.append((float(np.linalg.norm(gap)), len(pairs), (gy, gpolys, gbound), (cy, cpolys, cbound)))
+                pairs.append((_gap(gbox, cbox), len(pairs), (gy, gpolys, gbound), (cy, cpolys, cbound)))
     pairs.sort(key=lambda t: t[:2])
     for box_gap, _, (gy, gpolys, gbound), (cy, cpolys, cbound) in pairs:
         # these two sides' bounding boxes are too far apart for them to give less than

@@ -75,14 +75,18 @@ class RayCaster:
         hit = self._proj.get(key)
         if hit is None:
             u, v = plane_basis(d)
-            pu = self.tris @ u  # (m, 3)
-            pv = self.tris @ v
-            pad = 1e-9 * self.scale
-            hit = (u, v, pu.min(axis=1) - pad, pu.max(axis=1) + pad, pv.min(axis=1) - pad, pv.max(axis=1) + pad)
+            hit = (u, v, *self._projected(self.tris, u, v))
             if len(self._proj) > 64:
                 self._proj.clear()
             self._proj[key] = hit
         return hit
+
+    def _projected(self, tris: np.ndarray, u: np.ndarray, v: np.ndarray):
+        """Triangles' (m, 3, 3) bounding boxes on the plane spanned by u, v, padded by
+        the part's float noise: (lo_u, hi_u, lo_v, hi_v), each (m,)."""
+        pu, pv = tris @ u, tris @ v
+        pad = 1e-9 * self.scale
+        return pu.min(axis=1) - pad, pu.max(axis=1) + pad, pv.min(axis=1) - pad, pv.max(axis=1) + pad
 
     def _boxed(self, pts: np.ndarray, d: np.ndarray):
         """(line index, triangle index) pairs whose projected boxes contain the line, by
@@ -178,9 +182,7 @@ class RayCaster:
             return out
         tris = self.tris[near]
         u, v = plane_basis(d)
-        pu, pv = tris @ u, tris @ v
-        lo_u, hi_u = pu.min(axis=1) - pad, pu.max(axis=1) + pad
-        lo_v, hi_v = pv.min(axis=1) - pad, pv.max(axis=1) + pad
+        lo_u, hi_u, lo_v, hi_v = self._projected(tris, u, v)
         qu, qv = pts @ u, pts @ v
         # (points × triangles) box tests, in slices that keep the mask near 4 M entries
         chunk = max(1, 4_000_000 // len(near))
