@@ -40,9 +40,12 @@ FROZEN = [
      "was no_grip: grip and clamp on the one cylindrical side r1 shared a face (the thesis' rule); by geometry the "
      "pads and the jaws are apart on it (13.1, the round-shaft case)"),
     ("0041_isolated_blends_test_09_colored.stp", CDWS, "ok", ("f80",), ("f23", "f31"), ("f79", "f80"),
-     55.851850450994334, 98.7008863826136,
+     55.85197756545403, 98.7008863826136,
      "was f22 & f31 (43.6): f22 and f23 are coplanar faces of one plane; a pad across both now counts both as one "
-     "contact (13.2), so the grasp on f23 carries a 19.8 mm wide contact (0.52 of the pad) and scores 55.9"),
+     "contact (13.2), so the grasp on f23 carries a 19.8 mm wide contact (0.52 of the pad) and scores 55.9.  "
+     "55.851850 → 55.851978 (+1.3e-4) when the patches' mean radius ρ became exact (mechanics.patch_radius in "
+     "closed form; the quadrature it replaces erred by up to 1.5e-4 of ρ, and this grasp's holding term is not "
+     "saturated)"),
     ("face_recognition_sample_part.stp", TWO, "no_grip", ("f6",), None, ("f1", "f6"), None, 95.75399571421784, None),
     ("ANC101.stp", TWO, "no_grip", ("f8",), None, ("f6", "f8"), None, 99.48982205940547, None),
     ("0-1-3-10-10-23.step", TWO, "no_handover", ("f14",), None, ("f2", "f5"), None, 45.62700408849431,

@@ -25,7 +25,34 @@ def mean_radius_rect(a, b):
 
 @pytest.mark.parametrize("a,b", [(10, 10), (10, 4), (25, 1)])
 def test_patch_radius_rectangle(a, b):
-    assert patch_radius(box(-a, -b, a, b)) == pytest.approx(mean_radius_rect(a, b), rel=1e-4)
+    # ρ is in closed form: to the quadrature's own accuracy, and the same turned and moved
+    assert patch_radius(box(-a, -b, a, b)) == pytest.approx(mean_radius_rect(a, b), rel=1e-9)
+    from shapely import affinity
+
+    turned = affinity.translate(affinity.rotate(box(-a, -b, a, b), 37.0), 120.0, -45.0)
+    assert patch_radius(turned) == pytest.approx(mean_radius_rect(a, b), rel=1e-9)
+
+
+def test_patch_radius_triangle_hole_and_pieces():
+    # a triangle: ∫ over y then x, exact bounds (no indicator), about its centroid
+    c = ((0 + 10 + 3) / 3, (0 + 0 + 7) / 3)
+    tri = Polygon([(0, 0), (10, 0), (3, 7)])
+    f = lambda y, x: math.hypot(x - c[0], y - c[1])  # noqa: E731
+    lo = lambda x: 0.0  # noqa: E731
+    hi = lambda x: 7 * x / 3 if x <= 3 else 7 * (10 - x) / 7  # noqa: E731
+    ref = dblquad(f, 0, 10, lo, hi, epsabs=1e-11)[0] / tri.area
+    assert patch_radius(tri) == pytest.approx(ref, rel=1e-8)
+    # the same triangle listed clockwise: the orientation does not matter
+    assert patch_radius(Polygon([(0, 0), (3, 7), (10, 0)])) == pytest.approx(patch_radius(tri), rel=1e-12)
+    # two squares 10 apart: the centroid lies between them, outside both
+    two = box(0, 0, 10, 10).union(box(20, 0, 30, 10))
+    ref2 = 2 * dblquad(lambda y, x: math.hypot(x - 15, y - 5), 0, 10, 0, 10, epsabs=1e-11)[0] / 200
+    assert patch_radius(two) == pytest.approx(ref2, rel=1e-9)
+    # a square with a square hole: the annulus' integral is the difference
+    holed = box(-10, -10, 10, 10).difference(box(-4, -4, 4, 4))
+    outer = dblquad(lambda y, x: math.hypot(x, y), -10, 10, -10, 10, epsabs=1e-11)[0]
+    inner = dblquad(lambda y, x: math.hypot(x, y), -4, 4, -4, 4, epsabs=1e-11)[0]
+    assert patch_radius(holed) == pytest.approx((outer - inner) / (400 - 64), rel=1e-9)
 
 
 def test_patch_radius_disk_and_line():

@@ -94,34 +94,39 @@ def _r(x):
     return round(x, 6) if math.isfinite(x) else None
 
 
-_A1, _B1 = 0.059715871789770, 0.470142064105115
-_A2, _B2 = 0.797426985353087, 0.101286507323456
-_BARY = np.array([[1 / 3, 1 / 3, 1 / 3], [_A1, _B1, _B1], [_B1, _A1, _B1], [_B1, _B1, _A1], [_A2, _B2, _B2], [_B2, _A2, _B2], [_B2, _B2, _A2]])
-_W = np.array([0.225, *[0.132394152788506] * 3, *[0.125939180544827] * 3])
-
-
 def patch_radius(patch) -> float:
-    """ρ = (1/A)∫|r - centroid| dA of a shapely polygon (mm), by Gauss quadrature on a
-    subdivided triangulation (|r| is not smooth at the centroid: subdividing keeps the
-    error below 1e-4 relative)."""
+    """ρ = (1/A)∫|r - centroid| dA of a shapely polygon (mm), in closed form.
+
+    Each edge (a, b) of each ring, oriented so that the area lies to its left, spans a
+    triangle with the centroid c whose integral of |r − c| is, with h the signed
+    distance from c to the edge's line and t the position along it from the foot of
+    the perpendicular, (|h|/6)(|b|t_b − |a|t_a) + (|h|³/6)(asinh(t_b/|h|) − asinh(t_a/|h|))
+    (polar coordinates about c: R(φ) = |h|/cos φ, ∫R³/3 dφ); the signed sum over the
+    edges is the integral over the polygon, holes and pieces included."""
     import shapely
 
     if patch is None or patch.is_empty or patch.area <= 0:
         return 0.0
     c = np.array([patch.centroid.x, patch.centroid.y])
-    tris = []
-    for t in shapely.constrained_delaunay_triangles(patch).geoms:
-        tris.append(np.asarray(t.exterior.coords)[:3])
-    tris = np.asarray(tris)
-    for _ in range(3):  # each pass splits every triangle in 4
-        a, b, cc = tris[:, 0], tris[:, 1], tris[:, 2]
-        ab, bc, ca = (a + b) / 2, (b + cc) / 2, (cc + a) / 2
-        tris = np.concatenate([np.stack(x, axis=1) for x in ((a, ab, ca), (ab, b, bc), (ca, bc, cc), (ab, bc, ca))])
-    area = 0.5 * np.abs((tris[:, 1, 0] - tris[:, 0, 0]) * (tris[:, 2, 1] - tris[:, 0, 1]) - (tris[:, 2, 0] - tris[:, 0, 0]) * (tris[:, 1, 1] - tris[:, 0, 1]))
-    pts = np.einsum("qk,tkd->tqd", _BARY, tris)  # (t, 7, 2)
-    r = np.linalg.norm(pts - c, axis=2)
-    integral = float(np.sum(area[:, None] * _W[None, :] * r))
-    return integral / float(area.sum())
+    oriented = shapely.orient_polygons(patch)  # exteriors counter-clockwise, holes clockwise
+    rings = shapely.get_rings(shapely.get_parts(oriented))
+    coords, ring = shapely.get_coordinates(rings, return_index=True)
+    xy = coords - c
+    same = ring[1:] == ring[:-1]  # consecutive points of one ring: an edge
+    a, b = xy[:-1][same], xy[1:][same]
+    e = b - a
+    length = np.hypot(e[:, 0], e[:, 1])
+    keep = length > 0
+    a, b, e, length = a[keep], b[keep], e[keep], length[keep]
+    h = (a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0]) / length  # > 0: c to the left of the edge
+    t = e / length[:, None]
+    ta, tb = np.einsum("ij,ij->i", a, t), np.einsum("ij,ij->i", b, t)
+    ra, rb = np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1])
+    d = np.abs(h)
+    live = d > 1e-12 * (ra + rb)  # an edge on a line through c spans no area
+    d, ta, tb, ra, rb, sgn = d[live], ta[live], tb[live], ra[live], rb[live], np.sign(h[live])
+    term = d / 6 * (rb * tb - ra * ta) + d**3 / 6 * (np.arcsinh(tb / d) - np.arcsinh(ta / d))
+    return float(np.sum(sgn * term)) / float(patch.area)
 
 
 _THETA = np.linspace(0.0, 2 * math.pi, 721)[:-1]
