@@ -411,3 +411,43 @@ def test_a_line_across_a_grooved_shaft_is_one_contact():
         assert c.meta["line_length_mm"] == pytest.approx(56.0, abs=1e-3)
         assert set(c.faces) <= names
         assert c.overlap.area == pytest.approx(56.0 * 0.5, rel=1e-3)  # the 0.5 mm strip over both faces
+
+
+def _comb(teeth: int = 5, pitch: float = 7.0, tooth: float = 4.0):
+    """A comb as a CCW (x, z) profile: a base 6 mm high under ``teeth`` teeth 10 mm
+    tall and ``tooth`` wide, ``pitch - tooth`` mm apart (narrower than any finger)."""
+    width = teeth * pitch
+    top = []
+    for i in reversed(range(teeth)):  # right to left along the top of the base
+        x0 = i * pitch + (pitch - tooth) / 2
+        top += [(x0 + tooth, 6.0), (x0 + tooth, 16.0), (x0, 16.0), (x0, 6.0)]
+    return [(0.0, 0.0), (width, 0.0), (width, 6.0), *top, (0.0, 6.0)]
+
+
+def test_a_faces_room_is_kept_per_face_and_is_each_candidates_own():
+    # the teeth of a comb stand 3 mm apart: every pair on a wall facing a gap fails once
+    # (finger_does_not_fit over "all"), from the room kept per face on the ray caster,
+    # which must be what each candidate's own samples give
+    from gripselect.poses import _room, _side_field
+    from gripselect.raycast import ray_caster
+    from gripselect.tolerances import DEFAULT_TOLERANCES as TOL
+
+    part = part_of(prism(_comb(), 20))
+    p = plan(part, gripper=GRIPPER, rest_on="f1")
+    planar = [c for c in p.candidates if c.kind == "planar"]
+    ray = ray_caster(part)
+    looked = 0
+    for c in planar:
+        for side in (0, 1):
+            kept = _room(part, c, side, GRIPPER, ray, TOL, {})
+            own = float(_side_field(c, side, GRIPPER, ray, TOL)[1].max())
+            assert kept == pytest.approx(own, abs=1e-9), (c.faces, side)
+            looked += 1
+    # faces shared by many pairs: far fewer rooms sampled than looked up
+    assert len(ray.__dict__["_room_memo"]) < looked / 2
+    gap_walls = [c for c in planar if any(grip_of(p, c).failures) and
+                 grip_of(p, c).failures[0].code == "finger_does_not_fit" and "anywhere on it" in grip_of(p, c).failures[0].message]
+    assert gap_walls, "no pair on a gap wall was refused for room"
+    # the comb's outer sides, 35 mm apart, stay graspable
+    outer = max(planar, key=lambda c: c.width)
+    assert outer.width == pytest.approx(35)

@@ -303,6 +303,21 @@ def grasp_poses(
     overlap = cand.overlap
     if cand.face_regions[0] is None or overlap.is_empty:
         return [], [PoseTrial("all", (("small_contact", "the faces do not face each other"),))]
+    # a face with too little free space in front of it everywhere (a slot narrower than
+    # the finger): no approach can fit, so say so once instead of posing every approach.
+    # First of all, and from the face's room kept on the ray caster: on a part whose
+    # walls stand a slot apart (a plate of bosses) most pairs end here, each for the
+    # price of a lookup
+    needed = gripper.pad_thickness + gripper.finger_thickness + options.contact_gap
+    fields: dict = {}
+    for side in (0, 1):
+        most = _room(part, cand, side, gripper, ray, tolerances, fields)
+        if most is not None and most < needed:
+            return [], [PoseTrial("all", (("finger_does_not_fit", f"finger {side + 1} needs {needed:.2f} mm in front of "
+                                                                  f"face {cand.faces[side]} but has at most "
+                                                                  f"{most:.2f} mm anywhere on it "
+                                                                  "(a slot or pocket)"),))]
+    access = _access_field(part, cand, gripper, ray, tolerances, fields)
     # each contact face with the faces coplanar with it, facing the same way (a hub
     # split by a groove, a face broken by a slot): a pad across them touches them all
     region_a, region_b, joined, regions_by_face = _joined_regions(part, cand, tolerances,
@@ -322,16 +337,6 @@ def grasp_poses(
     coarse_overlap = overlap.simplify(SEARCH_SIMPLIFY_MM)
     coarse_a = region_a.simplify(SEARCH_SIMPLIFY_MM)
     coarse_b = coarse_a if region_b is region_a else region_b.simplify(SEARCH_SIMPLIFY_MM)
-    access = _access_field(part, cand, gripper, ray, tolerances)
-    # a face with too little free space in front of it everywhere (a slot narrower than
-    # the finger): no approach can fit, so say so once instead of posing every approach
-    needed = gripper.pad_thickness + gripper.finger_thickness + options.contact_gap
-    for side, (gap_pts, free) in enumerate(access):
-        if len(gap_pts) and float(free.max()) < needed:
-            return [], [PoseTrial("all", (("finger_does_not_fit", f"finger {side + 1} needs {needed:.2f} mm in front of "
-                                                                  f"face {cand.faces[side]} but has at most "
-                                                                  f"{float(free.max()):.2f} mm anywhere on it "
-                                                                  "(a slot or pocket)"),))]
 
     c2w = None
     if placement is not None:
@@ -436,7 +441,9 @@ def grasp_poses(
             if not lines[0] and not lines[1]:
                 common = patch_a if patch_a is patch_b else _overlay(patch_a, patch_b, grid)
                 carrying = (common, common)
-            widths = (contact_width(carrying[0], lines[0]), contact_width(carrying[1], lines[1]))
+            first = contact_width(carrying[0], lines[0])
+            same = carrying[1] is carrying[0] and lines[1] == lines[0]
+            widths = (first, first if same else contact_width(carrying[1], lines[1]))
             force = pad_force(gripper, carrying, lines)
             if min(widths) < gripper.min_contact_width - 1e-9:
                 failures.append(("small_contact", f"the contacts are {widths[0]:.2f} and {widths[1]:.2f} mm across their "
@@ -631,8 +638,17 @@ def _join(part: Part, cand: Candidate, tol: Tolerances, reach: float):
     c2p = np.asarray(cand.contact2part)
     origin, u, v = c2p[:3, 3], c2p[:3, 0], c2p[:3, 2]
     out, names, by_face = [], [], {}
+    lo, hi = _face_boxes(part)
     for region, index in zip((region_a, region_b), cand.face_indices):
         others = [part.faces[j] for j in _coplanar(part, index, tol)]
+        # a face whose box is farther than the reach from this face's box is farther
+        # in the plane too (the boxes hold the faces, and coplanar faces stand at most
+        # the linear tolerance off the plane): left out before it is projected
+        if others:
+            idx = np.array([g.index for g in others])
+            apart = np.maximum(0.0, np.maximum(lo[idx] - hi[index], lo[index] - hi[idx]))
+            near = np.linalg.norm(apart, axis=1) <= reach + 2 * tol.linear_mm
+            others = [g for g, ok in zip(others, near) if ok]
         polys = []
         for g in others:
             poly = _polygonal(g.polygon(origin, u, v))
@@ -642,6 +658,22 @@ def _join(part: Part, cand: Candidate, tol: Tolerances, reach: float):
         out.append(unary_union([region, *polys]) if polys else region)
         names.append(tuple(g.name for g in others if g.name in by_face))
     return out[0], out[1], tuple(names), by_face
+
+
+def _face_boxes(part: Part) -> tuple[np.ndarray, np.ndarray]:
+    """Every face's axis-aligned box (low, high), (n, 3) each, from its loops; kept on
+    the part.  A face without loops gets an unbounded box."""
+    boxes = part.__dict__.get("_face_box_memo")
+    if boxes is None:
+        lo = np.full((len(part.faces), 3), -np.inf)
+        hi = np.full((len(part.faces), 3), np.inf)
+        for f in part.faces:
+            pts = [np.asarray(loop, dtype=float).reshape(-1, 3) for loop in (f.loops or ()) if len(loop)]
+            if pts:
+                allp = np.concatenate(pts)
+                lo[f.index], hi[f.index] = allp.min(axis=0), allp.max(axis=0)
+        boxes = part.__dict__["_face_box_memo"] = (lo, hi)
+    return boxes
 
 
 def _coplanar(part: Part, index: int, tol: Tolerances) -> tuple[int, ...]:
@@ -1050,36 +1082,74 @@ def _strip_cover(strip, pts: np.ndarray, x2: np.ndarray, z2: np.ndarray, half_u:
     return total * h
 
 
-def _access_field(part: Part, cand: Candidate, gripper: Gripper, ray, tol: Tolerances):
+def _access_field(part: Part, cand: Candidate, gripper: Gripper, ray, tol: Tolerances, fields: dict | None = None):
     """For each contact face: sample points (n, 2) in contact (x, z) and the free
-    distance (n,) in front of the face there (mm, capped)."""
+    distance (n,) in front of the face there (mm, capped).  ``fields`` holds sides
+    already sampled (by :func:`_room`), by side."""
+    fields = {} if fields is None else fields
+    return [fields[side] if side in fields else _side_field(cand, side, gripper, ray, tol) for side in (0, 1)]
+
+
+def _side_field(cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances):
+    """One face's samples (n, 2) in contact (x, z) and the free distances (n,) in front
+    of it: a grid over the face region, a quarter of the pad's smaller side apart (at
+    most 40 × 40), just inside the face, cast along the face's outward normal."""
     import shapely
 
     if ray is None:
-        return [(np.zeros((0, 2)), np.zeros(0)), (np.zeros((0, 2)), np.zeros(0))]
+        return np.zeros((0, 2)), np.zeros(0)
     c2p = np.asarray(cand.contact2part)
-    axis = np.asarray(cand.axis)
     limit = gripper.pad_thickness + gripper.finger_thickness + 10.0
-    out = []
-    for side, region in enumerate(cand.face_regions):
-        minx, miny, maxx, maxy = region.bounds
-        step = max(min(gripper.pad_width, gripper.pad_height) / 4, 0.5)
-        nx = int(min(40, max(2, math.ceil((maxx - minx) / step) + 1)))
-        ny = int(min(40, max(2, math.ceil((maxy - miny) / step) + 1)))
-        gx, gy = np.meshgrid(np.linspace(minx, maxx, nx), np.linspace(miny, maxy, ny))
-        pts = np.column_stack([gx.ravel(), gy.ravel()])
-        # sample just inside the face so the point is on it
-        pts = pts[shapely.contains_xy(region.buffer(-min(step / 4, 0.25)), pts[:, 0], pts[:, 1])]
-        if len(pts) == 0:
-            c = region.representative_point()
-            pts = np.array([[c.x, c.y]])
+    region = cand.face_regions[side]
+    minx, miny, maxx, maxy = region.bounds
+    step = max(min(gripper.pad_width, gripper.pad_height) / 4, 0.5)
+    nx = int(min(40, max(2, math.ceil((maxx - minx) / step) + 1)))
+    ny = int(min(40, max(2, math.ceil((maxy - miny) / step) + 1)))
+    gx, gy = np.meshgrid(np.linspace(minx, maxx, nx), np.linspace(miny, maxy, ny))
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    # sample just inside the face so the point is on it
+    pts = pts[shapely.contains_xy(region.buffer(-min(step / 4, 0.25)), pts[:, 0], pts[:, 1])]
+    if len(pts) == 0:
+        c = region.representative_point()
+        pts = np.array([[c.x, c.y]])
+    sign = 1.0 if side == 0 else -1.0
+    local = np.column_stack([pts[:, 0], np.full(len(pts), sign * cand.width / 2), pts[:, 1]])
+    world = transform_points(c2p, local)
+    normal = sign * np.asarray(cand.axis)  # outward normal of this face
+    free = ray.free_distance(world, normal, start=tol.linear_mm, limit=limit)
+    return pts, free
+
+
+def _room(part: Part, cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances, fields: dict) -> float | None:
+    """The most free space in front of a contact face anywhere on it (mm, capped; None
+    without a ray caster): the largest free distance of :func:`_side_field`.
+
+    For a planar face it is kept on the ray caster per face, direction cast (on the
+    second face, the first face's normal reversed, which varies with the partner within
+    the angular tolerance), plane of the samples and sampling (the contact frame's x
+    axis, the grid step and the cap): the region is then the whole face, moved in that
+    plane from one candidate to the next, so its samples are the same points and their
+    room the same.  The side's field, when sampled here,
+    is left in ``fields`` for :func:`_access_field`."""
+    if ray is None:
+        return None
+    memo = key = None
+    if cand.kind == "planar":
+        memo = ray.__dict__.setdefault("_room_memo", {})
+        c2p = np.asarray(cand.contact2part)
         sign = 1.0 if side == 0 else -1.0
-        local = np.column_stack([pts[:, 0], np.full(len(pts), sign * cand.width / 2), pts[:, 1]])
-        world = transform_points(c2p, local)
-        normal = sign * axis  # outward normal of this face
-        free = ray.free_distance(world, normal, start=tol.linear_mm, limit=limit)
-        out.append((pts, free))
-    return out
+        normal = sign * np.asarray(cand.axis, dtype=float)  # the direction cast (the partner's, on side 2)
+        plane = float(normal @ c2p[:3, 3]) + cand.width / 2  # where the samples lie along it
+        key = (cand.face_indices[side], tuple(normal.tolist()), tuple(np.round(c2p[:3, 0], 12).tolist()), round(plane, 9),
+               max(min(gripper.pad_width, gripper.pad_height) / 4, 0.5),
+               gripper.pad_thickness + gripper.finger_thickness + 10.0, tol.linear_mm)
+        if key in memo:
+            return memo[key]
+    pts, free = fields[side] = _side_field(cand, side, gripper, ray, tol)
+    most = float(free.max()) if len(pts) else None
+    if memo is not None:
+        memo[key] = most
+    return most
 
 
 # -- clamps -----------------------------------------------------------------------------------------
