@@ -136,13 +136,28 @@ class Scene:
         model.endModel()
         self._part = fcl.CollisionObject(model, fcl.Transform())
         self._request = fcl.CollisionRequest()
+        # the part's box, a micrometre wider: a device box whose own box misses it
+        # cannot touch a triangle, and is not handed to fcl
+        if len(verts):
+            self._lo, self._hi = verts.min(axis=0) - 1e-3, verts.max(axis=0) + 1e-3
+        else:
+            self._lo, self._hi = np.full(3, np.inf), np.full(3, -np.inf)
 
     def hits(self, boxes: list[Box], frame2part: np.ndarray) -> list[str]:
         """Names of the boxes (in a frame placed by ``frame2part``) that touch the part."""
         import fcl
 
+        if not boxes:
+            return []
+        f2p = np.asarray(frame2part, dtype=float)
+        r, t = f2p[:3, :3], f2p[:3, 3]
+        centers = np.array([b.center for b in boxes], dtype=float) @ r.T + t
+        half = np.array([b.size for b in boxes], dtype=float) @ np.abs(r).T / 2
+        near = np.all(centers - half <= self._hi, axis=1) & np.all(centers + half >= self._lo, axis=1)
         out = []
-        for b in boxes:
+        for b, ok in zip(boxes, near):
+            if not ok:
+                continue
             result = fcl.CollisionResult()
             if fcl.collide(_fcl_box(b, frame2part), self._part, self._request, result):
                 out.append(b.name)

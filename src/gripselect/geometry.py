@@ -42,10 +42,19 @@ def readonly(array: np.ndarray) -> np.ndarray:
     return out
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors: np.cross's arithmetic, without its broadcasting set-up
+    (a tenth of the time on one pair; a frame is built per candidate)."""
+    a0, a1, a2 = (float(x) for x in a)
+    b0, b1, b2 = (float(x) for x in b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def unit(vector: Iterable[float]) -> np.ndarray:
     """The unit vector along ``vector`` (3,).  Raises ValueError on a zero vector."""
     v = np.asarray(vector, dtype=float)
-    n = float(np.linalg.norm(v))
+    # what np.linalg.norm computes for a real vector, without its dispatch
+    n = math.sqrt(float(v @ v)) if v.ndim == 1 else float(np.linalg.norm(v))
     if not math.isfinite(n) or n == 0.0:
         raise ValueError(f"cannot normalise {v.tolist()}")
     return v / n
@@ -81,13 +90,13 @@ def frame(origin, x=None, y=None, z=None) -> np.ndarray:
     gx, gy, gz = given["x"], given["y"], given["z"]
     if gz is not None and gy is not None:
         gy = unit(gy - gz * (gy @ gz))
-        gx = np.cross(gy, gz)
+        gx = cross3(gy, gz)
     elif gz is not None:
         gx = unit(gx - gz * (gx @ gz))
-        gy = np.cross(gz, gx)
+        gy = cross3(gz, gx)
     else:
         gx = unit(gx - gy * (gx @ gy))
-        gz = np.cross(gx, gy)
+        gz = cross3(gx, gy)
     out = np.eye(4)
     out[:3, 0], out[:3, 1], out[:3, 2] = gx, gy, gz
     out[:3, 3] = np.asarray(origin, dtype=float)
@@ -115,7 +124,7 @@ def plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # the coordinate axis least aligned with n seeds u
     seed = AXES["xyz"[int(np.argmin(np.abs(n)))]]
     u = unit(seed - n * (seed @ n))
-    v = np.cross(n, u)
+    v = cross3(n, u)
     return u, v
 
 

@@ -176,8 +176,7 @@ class RayCaster:
         ends = pts + limit * d
         lo = np.minimum(pts.min(axis=0), ends.min(axis=0)) - pad
         hi = np.maximum(pts.max(axis=0), ends.max(axis=0)) + pad
-        tri_lo, tri_hi = self._tri_boxes()
-        near = np.flatnonzero(np.all(tri_hi >= lo, axis=1) & np.all(tri_lo <= hi, axis=1))
+        near = self._boxes_meeting(lo, hi)
         if len(near) == 0:
             return out
         tris = self.tris[near]
@@ -197,12 +196,36 @@ class RayCaster:
             np.minimum.at(out, qi[ok], s[ok])
         return out
 
+    def _boxes_meeting(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Indices (sorted) of the triangles whose boxes meet the box [lo, hi].  On a big
+        mesh through an STR-tree of the boxes' (x, y) extents, built once (a part with
+        tens of thousands of triangles has as many faces, each tested once), then the
+        same test on the few it returns."""
+        tri_lo, tri_hi = self._tri_boxes()
+        if len(tri_lo) < BOX_TREE_MIN_TRIANGLES:
+            return np.flatnonzero(np.all(tri_hi >= lo, axis=1) & np.all(tri_lo <= hi, axis=1))
+        import shapely
+
+        tree = self.__dict__.get("_box_tree")
+        if tree is None:
+            pad = 1e-9 * self.scale
+            tree = self._box_tree = shapely.STRtree(shapely.box(tri_lo[:, 0] - pad, tri_lo[:, 1] - pad,
+                                                                tri_hi[:, 0] + pad, tri_hi[:, 1] + pad))
+        cand = np.sort(tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
+        keep = np.all(tri_hi[cand] >= lo, axis=1) & np.all(tri_lo[cand] <= hi, axis=1)
+        return cand[keep]
+
     def _tri_boxes(self) -> tuple[np.ndarray, np.ndarray]:
         """The triangles' axis-aligned boxes (m, 3) low and high (built once)."""
         boxes = self.__dict__.get("_tri_box")
         if boxes is None:
             boxes = self._tri_box = (self.tris.min(axis=1), self.tris.max(axis=1))
         return boxes
+
+
+#: from this many triangles on, the boxes met by a finite free-distance query are found
+#: through an STR-tree instead of a scan of every box
+BOX_TREE_MIN_TRIANGLES = 4096
 
 
 def _moller_trumbore(tris: np.ndarray, origins: np.ndarray, d: np.ndarray):
