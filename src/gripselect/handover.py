@@ -85,24 +85,27 @@ def _boundary(polys, contact2part: np.ndarray, y: float) -> np.ndarray:
     return transform_points(contact2part, np.column_stack([xy[:, 0], np.full(len(xy), y), xy[:, 1]]))
 
 
-def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys) -> float:
+def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys, part2contact=None) -> float:
     """The least exact distance (mm) from part-frame points to polygons lying in a
     contact frame's plane at contact y: the height over the plane and the in-plane
-    distance to the polygon, together."""
+    distance to the polygon, together.  ``part2contact``: the frame's inverse, if known."""
     import shapely
 
     if len(points) == 0 or not polys:
         return math.inf
-    q = transform_points(invert(np.asarray(contact2part, dtype=float)), points)
+    if part2contact is None:
+        part2contact = invert(np.asarray(contact2part, dtype=float))
+    q = transform_points(part2contact, points)
     h = q[:, 1] - y
     flat = shapely.points(q[:, 0], q[:, 2])
     return min(float(np.sqrt(h * h + shapely.distance(flat, g) ** 2).min()) for g in polys)
 
 
-def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
+def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds=None) -> bool:
     """Whether grip polygons (grip contact (x, z) at y = gy) and clamp polygons (clamp
     contact (x, z) at y = cy), in two planes that are not parallel, cut through each
-    other: both meet the planes' common line at a common point."""
+    other: both meet the planes' common line at a common point.  ``bounds``: the grip
+    polygons' bounds, if known."""
     import shapely
 
     # the clamp-frame height over the clamp plane, for grip-plane points (x, z): affine
@@ -110,7 +113,7 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
     c = float(g2c[1, 1] * gy + g2c[1, 3]) - cy
     if math.hypot(a, b) < 1e-12:
         return False
-    x0, z0, x1, z1 = shapely.union_all(gpolys).bounds
+    x0, z0, x1, z1 = shapely.union_all(gpolys).bounds if bounds is None else bounds
     r = math.hypot(x1 - x0, z1 - z0) + 1.0
     mx, mz = (x0 + x1) / 2, (z0 + z1) / 2
     # the line a x + b z + c = 0, through the point nearest the box centre
@@ -134,23 +137,37 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray) -> bool:
 
 
 def _gap(a, b) -> float:
-    """The distance (mm) between two axis-aligned boxes (low, high), 0 when they meet."""
-    return float(np.linalg.norm(np.maximum(0.0, np.maximum(a[0] - b[1], b[0] - a[1]))))
+    """The distance (mm) between two axis-aligned boxes (low, high), 0 when they meet
+    (on floats: it runs per pose pair)."""
+    total = 0.0
+    for lo_a, hi_a, lo_b, hi_b in zip(a[0], a[1], b[0], b[1]):
+        d = max(0.0, float(lo_a) - float(hi_b), float(lo_b) - float(hi_a))
+        total += d * d
+    return math.sqrt(total)
 
 
-def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> list:
+class _Sides(list):
     """Per contact side of a grasp or clamp: (contact y, its polygons, a thunk giving
-    their boundary samples in the part, their bounding box in the part or None).  ``memo_on`` (a pose): kept on it, since the
-    selection measures each pose against many others."""
+    their boundary samples in the part, their bounding box in the part or None, their
+    (x, z) bounds or None); with ``box``, the box of all sides (or None), and
+    ``inverse``, the part → contact frame."""
+
+    box: tuple | None
+    inverse: np.ndarray
+
+
+def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> _Sides:
+    """The sides of a grasp or clamp (see :class:`_Sides`).  ``memo_on`` (a pose): kept
+    on it, since the selection measures each pose against many others."""
     import shapely
 
     memo = None
     if memo_on is not None:
         memo = memo_on.__dict__.setdefault("_handover_sides", {})
         key = (id(c2p), float(width))
-        if key in memo:
-            return memo[key]
-    out = []
+        if key in memo and memo[key][0] is c2p:
+            return memo[key][1]
+    out = _Sides()
     for patch, sign in zip(patches, (1.0, -1.0)):
         y, polys = sign * width / 2, _polygons(patch)
         cache: list = []
@@ -160,15 +177,19 @@ def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> list:
                 cache.append(_boundary(polys, c2p, y))
             return cache[0]
 
-        box = None
+        box = bounds = None
         if polys:
-            x0, z0, x1, z1 = shapely.union_all(polys).bounds if len(polys) > 1 else polys[0].bounds
+            bounds = shapely.union_all(polys).bounds if len(polys) > 1 else polys[0].bounds
+            x0, z0, x1, z1 = bounds
             corners = transform_points(np.asarray(c2p, dtype=float),
                                        np.array([[x, y, z] for x in (x0, x1) for z in (z0, z1)]))
             box = (corners.min(axis=0), corners.max(axis=0))
-        out.append((y, polys, boundary, box))
+        out.append((y, polys, boundary, box, bounds))
+    boxes = [side[3] for side in out if side[3] is not None]
+    out.box = (np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)) if boxes else None
+    out.inverse = invert(np.asarray(c2p, dtype=float))
     if memo is not None:
-        memo[key] = out
+        memo[key] = (c2p, out)
     return out
 
 
@@ -191,28 +212,24 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     grips = _sides(grip_c2p, grip_width, grip_patches, grip_pose)
     clamps = _sides(clamp_c2p, clamp_width, clamp_patches, clamp_pose)
     if at_least is not None:
-        # the gap between the two sets' bounding boxes (the sides' boxes, kept per pose)
-        gboxes = [side[3] for side in grips if side[3] is not None]
-        cboxes = [side[3] for side in clamps if side[3] is not None]
-        if not gboxes or not cboxes:
+        # the gap between the two sets' bounding boxes (kept per pose)
+        if grips.box is None or clamps.box is None:
             return math.inf
-        glo, ghi = np.min([b[0] for b in gboxes], axis=0), np.max([b[1] for b in gboxes], axis=0)
-        clo, chi = np.min([b[0] for b in cboxes], axis=0), np.max([b[1] for b in cboxes], axis=0)
-        bound = _gap((glo, ghi), (clo, chi))
+        bound = _gap(grips.box, clamps.box)
         if bound >= at_least:
             return bound
 
-    g2c = compose(invert(clamp_c2p), grip_c2p)  # grip contact → clamp contact
+    g2c = compose(clamps.inverse, grip_c2p)  # grip contact → clamp contact
     best = math.inf
     # the pairs of sides nearest first (by their bounding boxes), so that the best
     # distance shrinks early and the farther pairs are skipped
     pairs = []
-    for gy, gpolys, gbound, gbox in grips:
-        for cy, cpolys, cbound, cbox in clamps:
+    for gy, gpolys, gbound, gbox, gxz in grips:
+        for cy, cpolys, cbound, cbox, _ in clamps:
             if gpolys and cpolys:
-                pairs.append((_gap(gbox, cbox), len(pairs), (gy, gpolys, gbound), (cy, cpolys, cbound)))
+                pairs.append((_gap(gbox, cbox), len(pairs), (gy, gpolys, gbound, gxz), (cy, cpolys, cbound)))
     pairs.sort(key=lambda t: t[:2])
-    for box_gap, _, (gy, gpolys, gbound), (cy, cpolys, cbound) in pairs:
+    for box_gap, _, (gy, gpolys, gbound, gxz), (cy, cpolys, cbound) in pairs:
         # these two sides' bounding boxes are too far apart for them to give less than
         # the best so far (even less the sampling's allowance): skip them
         if box_gap - SAMPLE_MM / 2 >= best:
@@ -233,9 +250,10 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
         # two planes: the least distance between two plane regions that do not meet is
         # reached at a boundary point of one of them, so each one's boundary samples
         # against the other's exact polygons (less the boundary sampling's error)
-        if _cross(gpolys, gy, cpolys, cy, g2c):
+        if _cross(gpolys, gy, cpolys, cy, g2c, gxz):
             return 0.0
-        d = min(_to_polygons(gbound(), clamp_c2p, cy, cpolys), _to_polygons(cbound(), grip_c2p, gy, gpolys))
+        d = min(_to_polygons(gbound(), clamp_c2p, cy, cpolys, clamps.inverse),
+                _to_polygons(cbound(), grip_c2p, gy, gpolys, grips.inverse))
         best = min(best, max(0.0, d - SAMPLE_MM / 2))
     return best
 
