@@ -1172,24 +1172,15 @@ def clamp_poses(
     c2p = np.asarray(cand.contact2part)
     sin_tol = math.sin(math.radians(tolerances.angular_deg))
     # support directions: planar faces perpendicular to the axis on the part's extreme plane
-    supports: dict[tuple, list] = {}
-    for f in part.planar_faces:
-        if abs(float(f.normal @ axis)) > sin_tol or f.area <= tolerances.area_mm2:
-            continue
-        extreme = float(np.max(part.vertices @ f.normal))
-        if extreme - f.offset > tolerances.linear_mm:
-            continue
-        key = tuple(np.round(f.normal, 6))
-        supports.setdefault(key, []).append(f)
+    supports = _supports(part, axis, sin_tol, tolerances)
     poses: list[ClampPose] = []
     trials: list[PoseTrial] = []
     if not supports:
         return [], [PoseTrial("all", (("no_floor", "no flat face perpendicular to the closing axis can stand on the vise floor"),))]
     band = vise.grip_band
-    for key, faces in supports.items():
+    for faces, label in supports:
         down = np.array(faces[0].normal)
         offset = faces[0].offset
-        label = "on " + ",".join(f.name for f in faces)
         center = np.asarray(cand.center)
         origin = center + (offset - float(center @ down)) * down
         v2p = frame(origin, y=axis, z=-down)
@@ -1213,7 +1204,7 @@ def clamp_poses(
         if depth < vise.min_clamp_depth:
             failures.append(("shallow_clamp", f"standing {label}, the jaws cover {depth:.2f} mm of the faces "
                                               f"(minimum {vise.min_clamp_depth:g} mm)"))
-        covered = [f.name for f in faces if f.name in exposed]
+        covered = [f.name for f in faces if f.name in exposed] if exposed else []
         if covered:
             failures.append(("jaw_covers_exposed", f"the floor covers exposed face {', '.join(covered)}"))
         for name, ents in exposed.items():
@@ -1243,9 +1234,49 @@ def clamp_poses(
                                depth=depth, contact_area=area, patches=tuple(patches), quality=quality, terms=terms))
         trials.append(PoseTrial(label, ()))
     # ties go by the support faces' positions in the part, never by their names
-    index = {f.name: f.index for f in part.faces}
+    index = part.__dict__.get("_face_index_memo")
+    if index is None:
+        index = part.__dict__["_face_index_memo"] = {f.name: f.index for f in part.faces}
     poses.sort(key=lambda q: (-significant(q.quality), tuple(index[n] for n in q.support)))
     return poses, trials
+
+
+def _supports(part: Part, axis: np.ndarray, sin_tol: float, tol: Tolerances) -> list[tuple[list, str]]:
+    """The supports of a clamp across ``axis``: the outer faces perpendicular to it
+    (within ``sin_tol``), grouped by their rounded normal in the part's face order, each
+    as (faces, label); kept on the part per axis (a part has few closing axes)."""
+    memo = part.__dict__.setdefault("_supports_memo", {})
+    key = (np.asarray(axis, dtype=float).tobytes(), sin_tol, tol.linear_mm, tol.area_mm2)
+    if key not in memo:
+        groups: dict[tuple, list] = {}
+        outer, normals, keys = _outer_faces(part, tol)
+        if outer:
+            for i in np.flatnonzero(np.abs(normals @ axis) <= sin_tol):
+                groups.setdefault(keys[i], []).append(outer[i])
+        memo[key] = [(faces, "on " + ",".join(f.name for f in faces)) for faces in groups.values()]
+    return memo[key]
+
+
+def _outer_faces(part: Part, tol: Tolerances) -> tuple[list, np.ndarray, list]:
+    """The planar faces (of more than the least area) that lie on the part's extreme
+    plane along their own normal: those a part can stand on, on a floor; with their
+    normals (n, 3) and each normal rounded to 6 decimals (the key that groups them into
+    supports).  Kept on the part: a clamp candidate's supports are those among them
+    perpendicular to its axis, and finding them per candidate cost a pass over every
+    vertex per face (a plate of 1,296 bosses has as many tops on its top plane)."""
+    memo = part.__dict__.setdefault("_outer_faces_memo", {})
+    key = (tol.linear_mm, tol.area_mm2)
+    if key not in memo:
+        out = []
+        for f in part.planar_faces:
+            if f.area <= tol.area_mm2:
+                continue
+            extreme = float(np.max(part.vertices @ f.normal))
+            if extreme - f.offset <= tol.linear_mm:
+                out.append(f)
+        normals = np.array([f.normal for f in out], dtype=float).reshape(-1, 3)
+        memo[key] = (out, normals, [tuple(np.round(f.normal, 6)) for f in out])
+    return memo[key]
 
 
 #: weights of the clamp quality (and the default clamp score): see docs/scoring.md
