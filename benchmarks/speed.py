@@ -635,7 +635,10 @@ def compare_section(opts) -> dict:
                     for label, src in trees.items():
                         r = measure(f, opts, src=src, timeout=opts.budget)
                         if r.get("ok"):
-                            r["planning_s"] = r["total_s"] - r["timings"]["read"]
+                            # read_part is the read stage and the faces stage (the mesh
+                            # and the faces): what plan() does after it is the planning
+                            r["read_part_s"] = r["timings"]["read"] + r["timings"].get("faces", 0.0)
+                            r["planning_s"] = r["total_s"] - r["read_part_s"]
                         kept = best.get(label)
                         if kept is None or (r.get("ok") and (not kept.get("ok") or r["total_s"] < kept["total_s"])):
                             best[label] = r
@@ -651,6 +654,11 @@ def compare_section(opts) -> dict:
                 plate.write_text(text)
                 side["boss_plate"] = measure(plate, opts, units="mm", src=src, timeout=opts.plate_budget)
                 side["boss_plate"]["generated_faces"] = nfaces
+                # a plate a size that both sides finish: 24 × 24 bosses, 2,886 faces
+                text, nfaces = boss_plate(4 if opts.quick else 24)
+                plate.write_text(text)
+                side["boss_plate_mid"] = measure(plate, opts, units="mm", src=src, timeout=opts.plate_budget)
+                side["boss_plate_mid"]["generated_faces"] = nfaces
                 if catalog:
                     side["throughput"] = _throughput(src, catalog, opts)
                 out[label] = side
@@ -660,7 +668,11 @@ def compare_section(opts) -> dict:
     for label in ("before", "after"):
         side = out[label]
         good = [p for p in side["parts"] if p.get("ok")]
-        ratios = [p["planning_s"] / p["timings"]["read"] for p in good if p["timings"]["read"] > 0]
+        ratios = [p["planning_s"] / p["read_part_s"] for p in good if p["read_part_s"] > 0]
+        # the figure the tables before December 22 printed: the faces stage (part of
+        # read_part) counted as planning, over the read stage alone
+        stage_ratios = [(p["total_s"] - p["timings"]["read"]) / p["timings"]["read"] for p in good
+                        if p["timings"]["read"] > 0]
         ftc10 = next((p for p in side["parts"] if "nist_ftc_10" in p["path"]), {})
         side["summary"] = {
             "measured": len(good), "parts": len(side["parts"]),
@@ -669,9 +681,12 @@ def compare_section(opts) -> dict:
             "slowest": max(good, key=lambda p: p["total_s"])["path"].rsplit("/", 1)[-1] if good else None,
             "over_1s": sum(1 for p in good if p["total_s"] >= 1.0) + (len(side["parts"]) - len(good)),
             "median_planning_over_read": statistics.median(ratios) if ratios else None,
+            "median_after_read_stage_over_read_stage": statistics.median(stage_ratios) if stage_ratios else None,
+            "median_read_part_s": statistics.median(p["read_part_s"] for p in good) if good else None,
             "import_s": side["startup"]["import_s"], "cube_command_s": side["startup"]["cube_command_s"],
             "boss_plate_s": side["boss_plate"].get("total_s"),
             "boss_plate_candidates": side["boss_plate"].get("candidates"),
+            "boss_plate_mid_s": side["boss_plate_mid"].get("total_s"),
             "ftc10_peak_rss_mb": ftc10.get("maxrss_mb"),
             "mfcad_parts_per_s_2_workers": (side.get("throughput") or {}).get("parts_per_s"),
             "statuses": {s_: sum(1 for p in good if p.get("status") == s_) for s_ in ("ok", "no_grip", "no_clamp", "no_handover")},
@@ -682,11 +697,16 @@ def compare_section(opts) -> dict:
         ("median plan, in-process after imports (s)", "median_plan_s", "< 0.3", lambda v: v < 0.3),
         ("slowest plan (s)", "max_plan_s", "< 1", lambda v: v < 1.0),
         ("parts planned in ≥ 1 s (or not at all)", "over_1s", "0", lambda v: v == 0),
-        ("median (plan − read) / read", "median_planning_over_read", "≤ 1.0 (then 0.5)", lambda v: v <= 1.0),
+        ("median (plan − read_part) / read_part", "median_planning_over_read", "≤ 1.0 (then 0.5)", lambda v: v <= 1.0),
+        ("  the same over the read stage alone (tables before Dec 22)", "median_after_read_stage_over_read_stage", "–",
+         None),
+        ("  median read_part (s)", "median_read_part_s", "–", None),
         ("import gripselect (s)", "import_s", "< 0.1", lambda v: v < 0.1),
         ("flat-file cube, whole command (s)", "cube_command_s", "< 0.4", lambda v: v < 0.4),
         (f"boss plate, {out['after']['boss_plate'].get('generated_faces')} faces (s)", "boss_plate_s", "< 10",
          lambda v: v < 10),
+        (f"  boss plate, {out['after']['boss_plate_mid'].get('generated_faces')} faces (s)", "boss_plate_mid_s", "–",
+         None),
         ("peak RSS on nist_ftc_10 (MiB)", "ftc10_peak_rss_mb", "< 300", lambda v: v < 300),
         ("MFCAD on 2 workers (parts/s)", "mfcad_parts_per_s_2_workers", "≥ 15", lambda v: v >= 15),
     ]
@@ -694,16 +714,16 @@ def compare_section(opts) -> dict:
     for name, key, goal, ok in spec:
         bv, av = b.get(key), a.get(key)
         ratio = (av / bv) if isinstance(av, (int, float)) and isinstance(bv, (int, float)) and bv else None
-        met = ok(av) if isinstance(av, (int, float)) else False
+        met = None if ok is None else (ok(av) if isinstance(av, (int, float)) else False)  # None: no goal of its own
         targets_.append({"target": name, "before": bv, "after": av, "after/before": ratio, "goal": goal, "met": met})
         def shown(side, v):
             if v is not None:
                 return v
-            if key == "boss_plate_s":
+            if key in ("boss_plate_s", "boss_plate_mid_s"):
                 return budget  # measured, over the budget
             return "-"  # not measured in this run (e.g. --quick leaves the part out)
 
-        rows.append([name, shown(b, bv), shown(a, av), ratio, goal, str(met)])
+        rows.append([name, shown(b, bv), shown(a, av), ratio, goal, "–" if met is None else str(met)])
     _table(f"issue 14 targets: before ({opts.baseline}) and after (this tree), measured in one run "
            f"(load average at start {out.get('load', os.getloadavg()[0]):.2f})",
            ["target", "before", "after", "after/before", "goal", "met"], rows)
