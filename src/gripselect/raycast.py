@@ -84,9 +84,13 @@ class RayCaster:
     def _projected(self, tris: np.ndarray, u: np.ndarray, v: np.ndarray):
         """Triangles' (m, 3, 3) bounding boxes on the plane spanned by u, v, padded by
         the part's float noise: (lo_u, hi_u, lo_v, hi_v), each (m,)."""
-        pu, pv = tris @ u, tris @ v
         pad = 1e-9 * self.scale
-        return pu.min(axis=1) - pad, pu.max(axis=1) + pad, pv.min(axis=1) - pad, pv.max(axis=1) + pad
+        out = []
+        for p in (tris @ u, tris @ v):
+            # the three corners pairwise: what min/max along the axis of 3 give, in half the time
+            a, b, c = p[:, 0], p[:, 1], p[:, 2]
+            out += [np.minimum(np.minimum(a, b), c) - pad, np.maximum(np.maximum(a, b), c) + pad]
+        return out[0], out[1], out[2], out[3]
 
     def _boxed(self, pts: np.ndarray, d: np.ndarray):
         """(line index, triangle index) pairs whose projected boxes contain the line, by
