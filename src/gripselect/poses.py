@@ -352,7 +352,6 @@ def grasp_poses(
         up = np.linalg.inv(c2w[:3, :3]) @ np.array([0.0, 0.0, 1.0])
         if math.hypot(up[0], up[2]) > 1e-9:
             phi0 = math.atan2(-up[2], -up[0])
-    needed = gripper.pad_thickness + gripper.finger_thickness + gap
     half_w, half_h = gripper.pad_width / 2, gripper.pad_height / 2
     budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
 
@@ -1129,8 +1128,8 @@ def _room(part: Part, cand: Candidate, side: int, gripper: Gripper, ray, tol: To
     the angular tolerance), plane of the samples and sampling (the contact frame's x
     axis, the grid step and the cap): the region is then the whole face, moved in that
     plane from one candidate to the next, so its samples are the same points and their
-    room the same.  The side's field, when sampled here,
-    is left in ``fields`` for :func:`_access_field`."""
+    room the same.  The side's field, when sampled here, is left in ``fields`` for
+    :func:`_access_field`."""
     if ray is None:
         return None
     memo = key = None
