@@ -325,7 +325,6 @@ def _against_planes(part: Part, cyl: Face, tol: Tolerances) -> list[dict]:
         center_line = far + axis * ((lo + hi) / 2)
         center = center_line + n * (mid_s - float(center_line @ n))
         c2p = frame(center, x=axis, y=axis_c)
-        strip = _strip(lines, (lo + hi) / 2)
         # the plane's own region in the same coordinates; first its outer loop's bounding
         # box against the strip's, which drops most planes of a machined part at once
         u_c, v_c = np.asarray(c2p)[:3, 0], np.asarray(c2p)[:3, 2]
@@ -335,6 +334,7 @@ def _against_planes(part: Part, cyl: Face, tol: Tolerances) -> list[dict]:
         if (pu.max() < -half - tol.linear_mm or pu.min() > half + tol.linear_mm
                 or pv.max() < -LINE_WIDTH or pv.min() > LINE_WIDTH):
             continue
+        strip = _strip(lines, (lo + hi) / 2)
         plane_region = p.polygon(np.asarray(c2p)[:3, 3], u_c, v_c)
         overlap = plane_region.intersection(strip, grid_size=tol.linear_mm * 1e-3)
         if overlap.is_empty or overlap.area <= tol.area_mm2 * 1e-3:

@@ -261,7 +261,8 @@ def stability_margin(part: Part, down: np.ndarray, tolerances: Tolerances = DEFA
     mass's height above the table; 0 for a line or point of support (a part rolling on
     a cylinder), negative when the projection falls outside (not a rest at all).
     Dimensionless: tan of the tilt that would topple it."""
-    from shapely.geometry import MultiPoint, Point
+    import shapely
+    from shapely.geometry import Point
 
     from .geometry import plane_basis
 
@@ -271,7 +272,7 @@ def stability_margin(part: Part, down: np.ndarray, tolerances: Tolerances = DEFA
     scale = max(1.0, float(np.ptp(part.vertices, axis=0).max()))
     on = part.vertices[h >= top - max(tolerances.linear_mm, 1e-6 * scale)]
     u, v = plane_basis(d)
-    hull = MultiPoint([(float(x), float(y)) for x, y in zip(on @ u, on @ v)]).convex_hull
+    hull = shapely.multipoints(np.column_stack([on @ u, on @ v])).convex_hull  # one array, not a point object each
     height = top - float(part.centroid @ d)
     if hull.geom_type != "Polygon" or hull.area <= tolerances.area_mm2 or height <= 0:
         return 0.0
