@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import HealthCheck, Phase, assume, example, given, settings
 from hypothesis import strategies as st
 
 from flatgen import prism
@@ -142,7 +142,16 @@ def assert_same_plan(a, b, M=np.eye(4), names=None, lin=LIN, rel=REL):
 # -- 1. rigid motions ------------------------------------------------------------------------------
 
 
+# found by hypothesis 6.177: a pad cell's centre fell exactly on the L's edge at z = 7.5
+# and float noise decided whether it counted, so the pad at 0° sat elsewhere once turned
+# (82.48 against 85.02; poses.CELL_SHRINK)
+L_HOLE_TURNED = (np.array([[5.73851825e-01, -4.64383820e-88, -8.18959146e-01], [4.64383820e-88, 1.0, -2.41643699e-88],
+                           [8.18959146e-01, -2.41643699e-88, 5.73851825e-01]]),
+                 np.array([495.8212918, -21.34596376, -222.83598024]))
+
+
 @PROPERTY
+@example(name="l-hole", motion=L_HOLE_TURNED)
 @given(name=st.sampled_from(sorted(PARTS)), motion=rigid_motions())
 def test_rigid_motion_moves_the_plan_with_the_part(name, motion):
     R, T = motion

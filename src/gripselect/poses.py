@@ -978,7 +978,12 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     # tests on prepared geometry are ~100× cheaper than polygon overlays, and the
     # chosen pad is then cut exactly
     n = 12
-    t = (np.arange(n) + 0.5) / n - 0.5
+    # the cells' centres drawn in towards the pad's centre by a hair (CELL_SHRINK): at
+    # round design numbers a centre fell exactly on a face's edge, and float noise then
+    # decided whether it counted (the estimate, and so the pad, changed when the part
+    # was turned); drawn in, a pad that fits a face exactly covers it wholly, and the
+    # grid stays symmetric about the pad's axes (a mirrored feature poses mirrored)
+    t = ((np.arange(n) + 0.5) / n - 0.5) * (1.0 - CELL_SHRINK)
     su, sv = np.meshgrid(t * gripper.pad_width, t * gripper.pad_height)
     offsets = su.ravel()[:, None] * x2[None, :] + sv.ravel()[:, None] * z2[None, :]  # (n², 2)
     shapely.prepare(region_a)
@@ -1031,6 +1036,12 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     if fine is not None and round(fine_score, 6) > round(score, 6):
         return fine
     return best
+
+
+#: how far (a fraction of their distance) the cell centres that estimate a pad's cover
+#: are drawn in towards the pad's centre, off the pad's own grid of 24ths: irrational,
+#: so that no round design number meets them, and far above float noise
+CELL_SHRINK = (2**0.5 - 1) * 1e-4
 
 
 def _strip_intervals(region):
@@ -1190,7 +1201,8 @@ def clamp_poses(
                               [vise.jaw_width / 2, 0.0, band], [-vise.jaw_width / 2, 0.0, band]])
         local = transform_points(compose(invert(c2p), v2p), corners_v)
         jaw = Polygon(local[:, [0, 2]])
-        patches = [jaw.intersection(r, grid_size=tolerances.linear_mm * 1e-3) for r in cand.face_regions]
+        # (on the grid as the pads' patches are: a plain overlay rounded, see _overlay)
+        patches = [_overlay(jaw, r, tolerances.linear_mm * 1e-3) for r in cand.face_regions]
         depths = []
         for ptc in patches:
             if ptc.is_empty or ptc.area <= tolerances.area_mm2:
