@@ -439,7 +439,7 @@ def test_a_faces_room_is_kept_per_face_and_is_each_candidates_own():
     looked = 0
     for c in planar:
         for side in (0, 1):
-            kept = _room(part, c, side, GRIPPER, ray, TOL, {})
+            kept = _room(c, side, GRIPPER, ray, TOL, {})
             own = float(_side_field(c, side, GRIPPER, ray, TOL)[1].max())
             assert kept == pytest.approx(own, abs=1e-9), (c.faces, side)
             looked += 1

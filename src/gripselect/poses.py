@@ -311,7 +311,7 @@ def grasp_poses(
     needed = gripper.pad_thickness + gripper.finger_thickness + options.contact_gap
     fields: dict = {}
     for side in (0, 1):
-        most = _room(part, cand, side, gripper, ray, tolerances, fields)
+        most = _room(cand, side, gripper, ray, tolerances, fields)
         if most is not None and most < needed:
             return [], [PoseTrial("all", (("finger_does_not_fit", f"finger {side + 1} needs {needed:.2f} mm in front of "
                                                                   f"face {cand.faces[side]} but has at most "
@@ -1130,7 +1130,7 @@ def _side_field(cand: Candidate, side: int, gripper: Gripper, ray, tol: Toleranc
     return pts, free
 
 
-def _room(part: Part, cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances, fields: dict) -> float | None:
+def _room(cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances, fields: dict) -> float | None:
     """The most free space in front of a contact face anywhere on it (mm, capped; None
     without a ray caster): the largest free distance of :func:`_side_field`.
 
