@@ -40,3 +40,27 @@ def test_free_distance_agrees_with_the_crossings(monkeypatch, tree):
             ahead = hits[hits > 0.01]
             want.append(min(limit, float(ahead[0])) if len(ahead) else limit)
         assert got == pytest.approx(np.array(want), abs=1e-9)
+
+
+@pytest.mark.parametrize("tree", [False, True])
+def test_free_distances_each_along_its_own_direction(monkeypatch, tree):
+    # many points, each with its own direction, in one pass: what free_distance gives
+    # point by point, on both the scanned and the STR-tree paths
+    part = parse_flat(shaft(12.0, 50.0), units="mm")
+    ray = raycast.RayCaster(part)
+    monkeypatch.setattr(raycast, "BOX_TREE_MIN_TRIANGLES", 0 if tree else 10**9)
+    rng = np.random.default_rng(11)
+    lo, hi = part.vertices.min(axis=0) - 5, part.vertices.max(axis=0) + 5
+    pts = rng.uniform(lo, hi, size=(300, 3))
+    dirs = rng.normal(size=(300, 3))
+    got = ray.free_distances(pts, dirs, start=0.01, limit=15.0)
+    want = [ray.free_distance(p[None], d, start=0.01, limit=15.0)[0] for p, d in zip(pts, dirs)]
+    assert got == pytest.approx(np.array(want), abs=1e-9)
+    assert 0 < np.count_nonzero(got < 15.0) < len(got)  # some blocked, some free
+    # known values on a block: 5 mm to the x = 0 face; the far side from inside; beside it
+    block = raycast.RayCaster(parse_flat(box(40, 30, 20), units="mm"))
+    got = block.free_distances([[-5, 15, 10], [1, 15, 10], [20, 15, 25]], [[1, 0, 0], [1, 0, 0], [0, 0, -2]],
+                               start=0.0, limit=60.0)
+    assert got == pytest.approx([5.0, 39.0, 5.0])
+    with pytest.raises(ValueError, match="finite limit"):
+        block.free_distances([[0, 0, 0]], [[1, 0, 0]], start=0.0, limit=np.inf)

@@ -99,21 +99,25 @@ class Candidate:
 
 
 def extract(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES, *, kinds: Iterable[str] = ("planar",),
-            stats: dict | None = None, max_width: float | None = None) -> list[Candidate]:
+            stats: dict | None = None, max_width: float | None = None, exclude: frozenset = frozenset()) -> list[Candidate]:
     """Every candidate of the requested kinds on ``part``, numbered in the thesis' order.
 
     stats : if given, filled with ``planar_faces``, ``meetings`` (direction cells met),
         ``pairs_tested`` (face pairs whose projections' boxes touch, the pairs
-        actually compared) and ``too_wide`` (pairs left out by ``max_width``).
+        actually compared), ``too_wide`` (pairs left out by ``max_width``) and
+        ``excluded`` (planar faces left out by ``exclude``).
     max_width : leave out pairs wider than this (mm): no device could close on them.
         On big parts the pairs across many features outnumber the useful ones.
+    exclude : indices of planar faces to leave out of the planar pairs (the planner's
+        faces with no room in front of them for any finger or jaw,
+        :func:`gripselect.poses.faces_without_room`).
     """
     kinds = tuple(kinds)
     found: list[dict] = []
     stats = stats if stats is not None else {}
     stats["too_wide"] = 0
     if "planar" in kinds:
-        found.extend(_planar_pairs(part, tolerances, stats, max_width))
+        found.extend(_planar_pairs(part, tolerances, stats, max_width, exclude))
     extra = [k for k in kinds if k != "planar"]
     if extra:
         from . import contacts
@@ -130,7 +134,8 @@ def extract(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES, *, kinds: I
 # -- planar pairs -----------------------------------------------------------------------------
 
 
-def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | None = None) -> list[dict]:
+def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | None = None,
+                  exclude: frozenset = frozenset()) -> list[dict]:
     """Planar candidates, found per direction cell rather than over all pairs.
 
     Unit normals are hashed into a grid of cubes with side = the chord of the angular
@@ -139,7 +144,11 @@ def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | N
     STR-tree over the partner cell's projected polygons.
     """
     faces = [f for f in part.planar_faces if f.area > tol.area_mm2]
-    stats.update(planar_faces=len(faces), meetings=0, pairs_tested=0)
+    stats.update(planar_faces=len(faces), meetings=0, pairs_tested=0, excluded=0)
+    if exclude:
+        kept = [f for f in faces if f.index not in exclude]
+        stats["excluded"] = len(faces) - len(kept)
+        faces = kept
     if len(faces) < 2:
         return []
     normals = np.array([f.normal for f in faces])

@@ -278,6 +278,24 @@ def _memo(part: Part, key: tuple, make):
     return cache[key]
 
 
+def _room_needed(g, v, grasp_options) -> tuple[float, float]:
+    """(need, step), mm: the least free space in front of a contact face any device's
+    contact needs (the gripper's pad and finger with the contact gap, as
+    :func:`gripselect.poses.grasp_poses` asks; the vise's jaw with the gap
+    :func:`gripselect.poses.clamp_poses` opens it by), and the grid step a face's
+    room is sampled at (the gripper's, else a quarter of the jaw's band)."""
+    from .poses import CLAMP_GAP, GraspOptions
+
+    needs, steps = [], []
+    if g is not None:
+        needs.append(g.pad_thickness + g.finger_thickness + (grasp_options or GraspOptions()).contact_gap)
+        steps.append(max(min(g.pad_width, g.pad_height) / 4, 0.5))
+    if v is not None:
+        needs.append(v.jaw_thickness + CLAMP_GAP)
+        steps.append(max(min(v.jaw_width, v.grip_band) / 4, 0.5))
+    return min(needs), min(steps)
+
+
 def _scorers(part, by_id, gripper, vise, load, scoring, geometry):
     """(grip score, clamp score, grip bound, clamp bound) functions of an evaluation."""
     from .score import clamp_bound, grip_bound, pose_score, robust_grip_score
@@ -520,17 +538,33 @@ def plan(
     for entity in exposed:
         part.resolve(entity)  # raises a clear error for unknown names
 
+    if posing not in POSING:
+        raise UsageError(f"unknown posing {posing!r}; choose one of {', '.join(POSING)}")
     t0 = time.perf_counter()
-    max_width = None
-    if len(part.planar_faces) > LARGE_PART_FACES:
+    max_width, roomless, need = None, frozenset(), None
+    if len(part.planar_faces) > LARGE_PART_FACES and posing != "all":
+        # on a big part the pairs across many features outnumber the useful ones: those
+        # no device opens to, and those of faces no finger or jaw fits in front of
         max_width = max(d.max_opening for d in (g, v) if d is not None)
+        if geometry:
+            from .poses import faces_without_room
+            from .raycast import ray_caster
+
+            need, step = _room_needed(g, v, grasp_options)
+            say("extract", f"finger room in front of {len(part.planar_faces)} planar faces")
+            roomless = _memo(part, ("roomless", tolerances, need, step),
+                             lambda: faces_without_room(part, ray_caster(part), need, step, tolerances))
     stats: dict = {}
     say("extract", f"pairing {len(part.faces)} faces")
-    candidates, stats = _memo(part, ("candidates", tolerances, max_width), lambda: (
-        tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width)), stats))
+    candidates, stats = _memo(part, ("candidates", tolerances, max_width, roomless), lambda: (
+        tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width, exclude=roomless)), stats))
     if stats.get("too_wide"):
         notes.append(f"{len(part.planar_faces)} planar faces: the {stats['too_wide']} pairs wider than the devices open "
-                     f"(over {max_width:g} mm) were left out of the candidates")
+                     f"(over {max_width:g} mm) were left out of the candidates (--posing all keeps them)")
+    if roomless:
+        notes.append(f"{len(roomless)} of {len(part.planar_faces)} planar faces have less than {need:g} mm free in front "
+                     "of them everywhere (the least a finger or jaw of these devices needs): their pairs were left out "
+                     "of the candidates (--posing all keeps them)")
     timings["extract"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -548,8 +582,6 @@ def plan(
     coarse_g = coarse_grips(part, candidates, g, placement, tolerances, density=setup.density, geometry=geometry) if g is not None else None
     coarse_c = coarse_clamps(part, candidates, v, exposed, tolerances, geometry=geometry) if v is not None else None
     pending = sum(e.pending for e in (coarse_g or []) + (coarse_c or []))
-    if posing not in POSING:
-        raise UsageError(f"unknown posing {posing!r}; choose one of {', '.join(POSING)}")
     eager = posing == "all" or (posing == "auto" and pending <= AUTO_POSE_ALL)
     if geometry and not eager and pending:
         notes.append(f"{pending} candidate evaluations passed the coarse filters: posed best first, stopping once "
@@ -557,9 +589,11 @@ def plan(
     posing_time = [0.0]
     posed = [0]
     # a grip's poses do not depend on the vise: plans of this Part with the same gripper,
-    # pose on the table and options (the no_handover suggestions' other vises) share them
+    # pose on the table and options (the no_handover suggestions' other vises) share them;
+    # they are kept by candidate number, so only for the same candidates (on a big part
+    # the pairs left out depend on both devices and on the posing)
     grip_key = ("grips", id(g), None if placement is None else np.asarray(placement.part2world).tobytes(), tolerances,
-                grasp_options, setup.density, setup.acceleration, geometry)
+                grasp_options, setup.density, setup.acceleration, geometry, max_width, roomless)
     held, posed_grips = _memo(part, grip_key, lambda: (g, {}))
     if held is not g:
         posed_grips = {}

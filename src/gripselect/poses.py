@@ -41,7 +41,7 @@ from .part import Part
 from .tolerances import DEFAULT_TOLERANCES, Tolerances, significant
 from .world import Placement
 
-__all__ = ["GraspOptions", "GraspPose", "ClampPose", "PoseTrial", "Load", "grasp_poses", "clamp_poses", "pad_polygon",
+__all__ = ["GraspOptions", "GraspPose", "ClampPose", "PoseTrial", "Load", "grasp_poses", "clamp_poses", "pad_polygon", "faces_without_room",
            "pose_quality", "clamp_quality", "QUALITY_WEIGHTS", "CLAMP_WEIGHTS", "Floor",
            "contact_width", "pad_force"]
 
@@ -1162,7 +1162,58 @@ def _room(cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances, fi
     return most
 
 
+def faces_without_room(part: Part, ray, need: float, step: float, tol: Tolerances = DEFAULT_TOLERANCES) -> frozenset[int]:
+    """The planar faces (their indices) with less than ``need`` mm free in front of them
+    everywhere: no finger or jaw that needs that much can touch them, so no pair of
+    theirs can have a pose.
+
+    Each face is sampled as :func:`_side_field` samples a contact face (a grid ``step``
+    apart, at most 40 × 40, just inside the face; here in the face's own basis, not a
+    candidate's frame) and cast along its outward normal; every face's samples in one
+    :meth:`~gripselect.raycast.RayCaster.free_distances` pass.  On a part with tens of
+    thousands of faces the walls a slot apart outnumber the rest, and their pairs grow as
+    the cube of the features in a row."""
+    import shapely
+
+    faces = [f for f in part.planar_faces if f.area > tol.area_mm2]
+    if not faces or ray is None:
+        return frozenset()
+    polys = np.array([f.polygon2d for f in faces], dtype=object)
+    inner = shapely.buffer(polys, -min(step / 4, 0.25))
+    shapely.prepare(inner)
+    bounds = shapely.bounds(polys)
+    nx = np.clip(np.ceil((bounds[:, 2] - bounds[:, 0]) / step) + 1, 2, 40).astype(int)
+    ny = np.clip(np.ceil((bounds[:, 3] - bounds[:, 1]) / step) + 1, 2, 40).astype(int)
+    # every face's grid at once: sample k of face i is (k mod nx, k div nx) on its grid
+    count = nx * ny
+    fid = np.repeat(np.arange(len(faces)), count)
+    k = np.arange(len(fid)) - np.repeat(np.cumsum(count) - count, count)
+    gx, gy = k % nx[fid], k // nx[fid]
+    x = bounds[fid, 0] + (bounds[fid, 2] - bounds[fid, 0]) * gx / (nx[fid] - 1)
+    y = bounds[fid, 1] + (bounds[fid, 3] - bounds[fid, 1]) * gy / (ny[fid] - 1)
+    keep = shapely.contains_xy(inner[fid], x, y)
+    fid, x, y = fid[keep], x[keep], y[keep]
+    # a face no grid point falls in (narrower than the step) is sampled at one point on it
+    bare = np.setdiff1d(np.arange(len(faces)), fid)
+    if len(bare):
+        c = shapely.get_coordinates(shapely.point_on_surface(polys[bare]))
+        fid, x, y = np.concatenate([fid, bare]), np.concatenate([x, c[:, 0]]), np.concatenate([y, c[:, 1]])
+    basis = np.array([np.concatenate(f.basis) for f in faces]).reshape(-1, 2, 3)
+    normals = np.array([f.normal for f in faces], dtype=float)
+    offsets = np.array([f.offset for f in faces], dtype=float)
+    world = x[:, None] * basis[fid, 0] + y[:, None] * basis[fid, 1] + offsets[fid, None] * normals[fid]
+    free = ray.free_distances(world, normals[fid], start=tol.linear_mm, limit=need)
+    room = np.zeros(len(faces))
+    np.maximum.at(room, fid, free)
+    return frozenset(faces[i].index for i in np.flatnonzero(room < need))
+
+
 # -- clamps -----------------------------------------------------------------------------------------
+
+#: mm each jaw is opened by when the jaws are tested against the part (so that their
+#: touching the contact faces does not count)
+CLAMP_GAP = 0.05
+
 
 
 def clamp_poses(
@@ -1172,7 +1223,7 @@ def clamp_poses(
     exposed: dict[str, list[str]],
     scene: Scene | None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
-    gap: float = 0.05,
+    gap: float = CLAMP_GAP,
 ) -> tuple[list[ClampPose], list[PoseTrial]]:
     """Feasible clamp poses (best first) and every support tried."""
     import shapely

@@ -200,6 +200,45 @@ class RayCaster:
             np.minimum.at(out, qi[ok], s[ok])
         return out
 
+    def free_distances(self, points: np.ndarray, directions: np.ndarray, start: float, limit: float) -> np.ndarray:
+        """:meth:`free_distance` for many points, each along its own direction (k, 3),
+        capped at a finite ``limit``: the triangles whose boxes meet each segment's box,
+        for all the segments in one pass (the room in front of every face of a part
+        with tens of thousands of them)."""
+        if not np.isfinite(limit):
+            raise ValueError("free_distances needs a finite limit")
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        d = np.atleast_2d(np.asarray(directions, dtype=float))
+        d = d / np.linalg.norm(d, axis=1)[:, None]
+        out = np.full(len(pts), float(limit))
+        if len(self.tris) == 0 or len(pts) == 0:
+            return out
+        pad = 1e-9 * self.scale
+        ends = pts + limit * d
+        lo, hi = np.minimum(pts, ends) - pad, np.maximum(pts, ends) + pad
+        tri_lo, tri_hi = self._tri_boxes()
+        if len(tri_lo) < BOX_TREE_MIN_TRIANGLES:
+            qs, ts = [], []
+            chunk = max(1, 1_000_000 // len(tri_lo))
+            for a in range(0, len(pts), chunk):
+                meet = np.all(tri_hi[None] >= lo[a:a + chunk, None], axis=2) & np.all(tri_lo[None] <= hi[a:a + chunk, None], axis=2)
+                qi, ti = np.nonzero(meet)
+                qs.append(qi + a)
+                ts.append(ti)
+            qi, ti = np.concatenate(qs), np.concatenate(ts)
+        else:
+            import shapely
+
+            qi, ti = self._box_tree().query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+            keep = np.all(tri_hi[ti] >= lo[qi], axis=1) & np.all(tri_lo[ti] <= hi[qi], axis=1)
+            qi, ti = qi[keep], ti[keep]
+        if len(qi) == 0:
+            return out
+        s, ok = _moller_trumbore(self.tris[ti], pts[qi], d[qi])
+        ok &= (s > start) & (s < limit)
+        np.minimum.at(out, qi[ok], s[ok])
+        return out
+
     def _boxes_meeting(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Indices (sorted) of the triangles whose boxes meet the box [lo, hi].  On a big
         mesh through an STR-tree of the boxes' (x, y) extents, built once (a part with
@@ -210,14 +249,21 @@ class RayCaster:
             return np.flatnonzero(np.all(tri_hi >= lo, axis=1) & np.all(tri_lo <= hi, axis=1))
         import shapely
 
-        tree = self.__dict__.get("_box_tree")
-        if tree is None:
-            pad = 1e-9 * self.scale
-            tree = self._box_tree = shapely.STRtree(shapely.box(tri_lo[:, 0] - pad, tri_lo[:, 1] - pad,
-                                                                tri_hi[:, 0] + pad, tri_hi[:, 1] + pad))
-        cand = np.sort(tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
+        cand = np.sort(self._box_tree().query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
         keep = np.all(tri_hi[cand] >= lo, axis=1) & np.all(tri_lo[cand] <= hi, axis=1)
         return cand[keep]
+
+    def _box_tree(self):
+        """An STR-tree of the triangles' boxes' (x, y) extents (built once)."""
+        tree = self.__dict__.get("_box_tree_memo")
+        if tree is None:
+            import shapely
+
+            tri_lo, tri_hi = self._tri_boxes()
+            pad = 1e-9 * self.scale
+            tree = self._box_tree_memo = shapely.STRtree(shapely.box(tri_lo[:, 0] - pad, tri_lo[:, 1] - pad,
+                                                                     tri_hi[:, 0] + pad, tri_hi[:, 1] + pad))
+        return tree
 
     def _tri_boxes(self) -> tuple[np.ndarray, np.ndarray]:
         """The triangles' axis-aligned boxes (m, 3) low and high (built once)."""
@@ -233,7 +279,8 @@ BOX_TREE_MIN_TRIANGLES = 4096
 
 
 def _moller_trumbore(tris: np.ndarray, origins: np.ndarray, d: np.ndarray):
-    """Line parameters s (n,) where origins[i] + s·d crosses tris[i], and a validity mask."""
+    """Line parameters s (n,) where origins[i] + s·d crosses tris[i], and a validity mask
+    (d one direction (3,), or one per line (n, 3))."""
     v0, v1, v2 = tris[:, 0], tris[:, 1], tris[:, 2]
     e1, e2 = v1 - v0, v2 - v0
     pvec = np.cross(d, e2)
@@ -244,7 +291,7 @@ def _moller_trumbore(tris: np.ndarray, origins: np.ndarray, d: np.ndarray):
     tvec = origins - v0
     a = np.einsum("ij,ij->i", tvec, pvec) * inv
     qvec = np.cross(tvec, e1)
-    b = (qvec @ d) * inv
+    b = (np.einsum("ij,ij->i", qvec, d) if d.ndim == 2 else qvec @ d) * inv
     s = np.einsum("ij,ij->i", e2, qvec) * inv
     eps = 1e-9
     ok &= (a >= -eps) & (b >= -eps) & (a + b <= 1 + eps)
