@@ -583,7 +583,9 @@ def plane_face(
     for i, lp in enumerate(loops):
         d = lp - origin
         x, y = d @ u, d @ v
-        signed = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        # the shoelace sum (each point with the next, the last with the first)
+        nx, ny = np.concatenate([x[1:], x[:1]]), np.concatenate([y[1:], y[:1]])
+        signed = 0.5 * float(np.sum(x * ny - nx * y))
         want_ccw = i == 0
         if (signed > 0) != want_ccw:
             lp = lp[::-1].copy()

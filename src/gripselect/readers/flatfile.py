@@ -752,11 +752,10 @@ def _cdt(polygon):
     import shapely
 
     tris = shapely.constrained_delaunay_triangles(polygon)
-    out = []
-    for g in getattr(tris, "geoms", []):
-        c = np.asarray(g.exterior.coords)[:3]
-        out.append(c)
-    return out
+    if tris.is_empty:
+        return np.zeros((0, 3, 2))
+    # every triangle's closed ring of 4 points, in one array: the first 3 of each
+    return shapely.get_coordinates(shapely.get_exterior_ring(shapely.get_parts(tris))).reshape(-1, 4, 2)[:, :3]
 
 
 def _triangles_from_2d(rings2d: list[np.ndarray], idx_loops: list[list[int]], reader: _Reader, rec: _Record, fname: str):
@@ -765,8 +764,7 @@ def _triangles_from_2d(rings2d: list[np.ndarray], idx_loops: list[list[int]], re
 
     lookup = {}
     for ring, idx in zip(rings2d, idx_loops):
-        for (x, y), i in zip(ring, idx):
-            lookup[(float(x), float(y))] = i
+        lookup.update(zip(map(tuple, np.asarray(ring, dtype=float).tolist()), idx))
     poly = Polygon(rings2d[0], [r for r in rings2d[1:]])
     if not poly.is_valid:
         from shapely.validation import explain_validity
@@ -774,12 +772,11 @@ def _triangles_from_2d(rings2d: list[np.ndarray], idx_loops: list[list[int]], re
         raise reader.error(rec.line, f"face {fname}: its loops do not bound a valid region ({explain_validity(poly)})")
     if poly.area <= reader.tol.area_mm2:
         raise reader.error(rec.line, f"face {fname} has zero area")
-    tris = []
-    for tri in _cdt(poly):
-        try:
-            tris.append([lookup[(float(x), float(y))] for x, y in tri])
-        except KeyError:
-            raise reader.error(rec.line, f"face {fname}: its loops could not be triangulated without new points") from None
+    corners = _cdt(poly)
+    try:
+        tris = [lookup[xy] for xy in map(tuple, corners.reshape(-1, 2).tolist())]
+    except KeyError:
+        raise reader.error(rec.line, f"face {fname}: its loops could not be triangulated without new points") from None
     return np.asarray(tris, dtype=np.int64).reshape(-1, 3)
 
 
@@ -787,14 +784,19 @@ def _triangulate_plane(idx_loops, pts, normal, reader, rec, fname):
     u, v = plane_basis(normal)
     rings = [np.column_stack([pts[idx] @ u, pts[idx] @ v]) for idx in idx_loops]
     tris = _triangles_from_2d(rings, idx_loops, reader, rec, fname)
-    return _orient(tris, pts, lambda c: normal)
+    return _orient(tris, pts, normal)
 
 
 def _orient(tris: np.ndarray, pts: np.ndarray, outward) -> np.ndarray:
     a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
-    n = np.cross(b - a, c - a)
-    centers = (a + b + c) / 3
-    want = np.array([outward(x) for x in centers]) if callable(outward) else np.broadcast_to(outward, n.shape)
+    e1, e2 = b - a, c - a
+    # (b - a) × (c - a) row by row: np.cross's arithmetic, without its set-up per face
+    n = np.column_stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                         e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]])
+    if callable(outward):
+        want = np.array([outward(x) for x in (a + b + c) / 3])
+    else:
+        want = np.broadcast_to(outward, n.shape)
     flip = np.einsum("ij,ij->i", n, want) < 0
     tris = tris.copy()
     tris[flip] = tris[flip][:, ::-1]
