@@ -1330,10 +1330,14 @@ def _outer_faces(part: Part, tol: Tolerances) -> tuple[list, np.ndarray, list]:
     key = (tol.linear_mm, tol.area_mm2)
     if key not in memo:
         out = []
+        extremes: dict[bytes, float] = {}  # per normal: faces in a plane share a few normals
         for f in part.planar_faces:
             if f.area <= tol.area_mm2:
                 continue
-            extreme = float(np.max(part.vertices @ f.normal))
+            key = np.asarray(f.normal, dtype=float).tobytes()
+            extreme = extremes.get(key)
+            if extreme is None:
+                extreme = extremes[key] = float(np.max(part.vertices @ f.normal))
             if extreme - f.offset <= tol.linear_mm:
                 out.append(f)
         normals = np.array([f.normal for f in out], dtype=float).reshape(-1, 3)
