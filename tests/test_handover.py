@@ -297,3 +297,25 @@ def test_patch_distance_is_exact_in_one_plane_and_safe_across_planes():
     # along y = 5, so they are 0 apart, though no boundary point of one touches the other
     turn[:3, 3] = [0.0, 0.0, 10.0]
     assert patch_distance(eye, 10.0, (rect(0, -5, 10, 15), None), turn, 10.0, (rect(2, 0, 8, 10), None)) == 0.0
+
+
+def test_plane_distance_is_shapelys_on_arrays():
+    # the in-plane distance of the patch test: 0 on or in the polygon, else to the
+    # nearest edge of any ring, as shapely.distance gives it point by point
+    import shapely
+    from shapely import affinity
+
+    from gripselect.handover import _plane_distance
+
+    rng = np.random.default_rng(3)
+    shapes = [shapely.Point(0, 0).buffer(6.0, quad_segs=3).difference(shapely.box(-1, -1, 1, 1)),  # a hole
+              affinity.rotate(shapely.box(-5, -2, 5, 2), 33.0),
+              shapely.MultiPolygon([shapely.box(-8, -8, -4, -4), shapely.box(3, 3, 9, 5)])]
+    for poly in shapes:
+        x, z = rng.uniform(-12, 12, 400), rng.uniform(-12, 12, 400)
+        want = shapely.distance(shapely.points(x, z), poly)
+        got = _plane_distance(x, z, poly)
+        assert got == pytest.approx(want, abs=1e-12)
+        assert np.any(got == 0.0) and np.any(got > 1.0)
+    # a point on an edge, and one in the hole (1 mm from its rim)
+    assert _plane_distance(np.array([6.0, 0.0]), np.array([0.0, 0.0]), shapes[0]) == pytest.approx([0.0, 1.0])

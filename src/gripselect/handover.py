@@ -97,8 +97,25 @@ def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys, 
         part2contact = invert(np.asarray(contact2part, dtype=float))
     q = transform_points(part2contact, points)
     h = q[:, 1] - y
-    flat = shapely.points(q[:, 0], q[:, 2])
-    return min(float(np.sqrt(h * h + shapely.distance(flat, g) ** 2).min()) for g in polys)
+    return min(float(np.sqrt(h * h + _plane_distance(q[:, 0], q[:, 2], g) ** 2).min()) for g in polys)
+
+
+def _plane_distance(x: np.ndarray, z: np.ndarray, poly) -> np.ndarray:
+    """Distances (mm) in a plane from points (x, z) to a polygon (or multipolygon): 0 on
+    or in it, else to its nearest edge.  What ``shapely.distance`` gives, on arrays: no point object per
+    sample (the hand-over measures every grasp pose against every clamp pose)."""
+    import shapely
+
+    rings = [np.asarray(r.coords, dtype=float) for g in getattr(poly, "geoms", [poly]) for r in (g.exterior, *g.interiors)]
+    a = np.vstack([r[:-1] for r in rings])
+    ab = np.vstack([r[1:] for r in rings]) - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    px, pz = x[:, None] - a[None, :, 0], z[:, None] - a[None, :, 1]
+    t = np.clip((px * ab[:, 0] + pz * ab[:, 1]) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    dx, dz = px - t * ab[:, 0], pz - t * ab[:, 1]
+    d = np.sqrt((dx * dx + dz * dz).min(axis=1))
+    d[shapely.intersects_xy(poly, x, z)] = 0.0
+    return d
 
 
 def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds=None) -> bool:
