@@ -45,7 +45,7 @@ def test_free_distance_agrees_with_the_crossings(monkeypatch, tree):
 @pytest.mark.parametrize("tree", [False, True])
 def test_free_distances_each_along_its_own_direction(monkeypatch, tree):
     # many points, each with its own direction, in one pass: what free_distance gives
-    # point by point, on both the scanned and the STR-tree paths
+    # point by point (itself with the triangle boxes scanned, or through the STR-tree)
     part = parse_flat(shaft(12.0, 50.0), units="mm")
     ray = raycast.RayCaster(part)
     monkeypatch.setattr(raycast, "BOX_TREE_MIN_TRIANGLES", 0 if tree else 10**9)

@@ -1,9 +1,10 @@
 """Big parts: the faces no finger or jaw fits in front of are left out of the pairs.
 
 On a part with tens of thousands of faces the walls a slot apart outnumber the rest, and
-the pairs across a row of features grow as the cube of the features: the planner finds
-the faces with less room in front of them than any device's contact needs, once, and
-leaves their pairs out (``--posing all`` keeps every pair).  Here on a comb: a base with
+the pairs across a row of features grow as the cube of the features: when the pairs far
+outnumber the faces, the planner finds the faces with less room in front of them than
+any device's contact needs, once, and leaves their pairs out (``--posing all`` keeps
+every pair).  Here on a comb: a base with
 teeth 3 mm apart, far too close for the test gripper's 10 mm finger and pad or the test
 vise's 15 mm jaw.
 """
@@ -60,21 +61,39 @@ def test_the_walls_a_slot_apart_have_no_room():
     assert faces_without_room(wide, ray_caster(wide), 10.05, 5.0) == frozenset()
 
 
+def test_the_room_is_asked_only_when_the_pairs_far_outnumber_the_faces():
+    # 12 teeth: 195 pairs to compare among 54 faces, under ROOM_PAIRS_PER_FACE a face;
+    # 20 teeth: 483 among 86, over it (the pairs across the teeth grow as their square)
+    from gripselect.extract import ROOM_PAIRS_PER_FACE, extract
+
+    for teeth, asked in ((12, False), (20, True)):
+        part = parse_flat(prism(comb(teeth), 20.0), units="mm")
+        calls, stats = [], {}
+        plain = extract(part)
+        found = extract(part, stats=stats, room=lambda faces: calls.append(len(faces)) or frozenset())
+        assert (stats["pairs_tested"] > ROOM_PAIRS_PER_FACE * len(part.planar_faces)) == asked
+        assert calls == ([len(part.planar_faces)] if asked else [])
+        # a room that leaves nothing out changes nothing
+        assert [(c.faces, c.width) for c in found] == [(c.faces, c.width) for c in plain]
+
+
 def test_a_big_part_leaves_out_the_pairs_without_room_and_selects_what_posing_all_selects(monkeypatch):
-    # (12 teeth: 52 side faces; the threshold lowered so that the comb counts as big)
+    # (20 teeth: 86 planar faces; the threshold lowered so that the comb counts as big)
     monkeypatch.setattr(planner, "LARGE_PART_FACES", 10)
-    part = parse_flat(prism(comb(12), 20.0), units="mm")
+    text = prism(comb(20), 20.0)
+    part = parse_flat(text, units="mm")
     left, right = _walls(part)
     inner = {f.name for f in left[1:]} | {f.name for f in right[:-1]}
     pruned = plan(part, gripper=GRIPPER, vise=VISE, rest_on="-z")
-    every = plan(parse_flat(prism(comb(12), 20.0), units="mm"), gripper=GRIPPER, vise=VISE, rest_on="-z", posing="all")
+    every = plan(parse_flat(text, units="mm"), gripper=GRIPPER, vise=VISE, rest_on="-z", posing="all")
     assert not any(set(c.faces) & inner for c in pruned.candidates)
-    assert any("22 of 54 planar faces have less than 10.05 mm free in front of them" in n for n in pruned.notes)
+    note = [n for n in pruned.notes if "free in front of them" in n]
+    assert len(note) == 1 and "86 planar faces: 38 have less than 10.05 mm free in front of them everywhere" in note[0]
     assert not any("free in front of them" in n for n in every.notes)
-    # posing all keeps the pairs across the teeth (all 78 of them, the widest 81 mm),
-    # and refuses every one that has an inner wall: no finger or jaw fits
+    # posing all keeps the pairs across the teeth (all 210 of them), and refuses every
+    # one that has an inner wall: no finger or jaw fits
     across = [c for c in every.candidates if set(c.faces) <= {f.name for f in left + right}]
-    assert len(across) == 78
+    assert len(across) == 20 * 21 // 2
     for evs in (every.grips, every.clamps):
         for ev in evs:
             if set(every.candidates[ev.candidate - 1].faces) & inner:

@@ -99,25 +99,28 @@ class Candidate:
 
 
 def extract(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES, *, kinds: Iterable[str] = ("planar",),
-            stats: dict | None = None, max_width: float | None = None, exclude: frozenset = frozenset()) -> list[Candidate]:
+            stats: dict | None = None, max_width: float | None = None, room=None) -> list[Candidate]:
     """Every candidate of the requested kinds on ``part``, numbered in the thesis' order.
 
     stats : if given, filled with ``planar_faces``, ``meetings`` (direction cells met),
         ``pairs_tested`` (face pairs whose projections' boxes touch, the pairs
-        actually compared), ``too_wide`` (pairs left out by ``max_width``) and
-        ``excluded`` (planar faces left out by ``exclude``).
+        actually compared), ``too_wide`` (pairs left out by ``max_width``),
+        ``no_room_faces`` and ``no_room_pairs`` (faces found by ``room`` and the pairs
+        of theirs left out).
     max_width : leave out pairs wider than this (mm): no device could close on them.
         On big parts the pairs across many features outnumber the useful ones.
-    exclude : indices of planar faces to leave out of the planar pairs (the planner's
-        faces with no room in front of them for any finger or jaw,
-        :func:`gripselect.poses.faces_without_room`).
+    room : ``room(faces) -> indices`` of the faces (of those planar faces) no finger or
+        jaw fits in front of (the planner's, :func:`gripselect.poses.faces_without_room`).
+        Asked only when the pairs whose projections touch outnumber the faces in them
+        ROOM_PAIRS_PER_FACE times (a row of features a slot apart: the pairs across it
+        grow as the cube of its length); their pairs are then left out.
     """
     kinds = tuple(kinds)
     found: list[dict] = []
     stats = stats if stats is not None else {}
     stats["too_wide"] = 0
     if "planar" in kinds:
-        found.extend(_planar_pairs(part, tolerances, stats, max_width, exclude))
+        found.extend(_planar_pairs(part, tolerances, stats, max_width, room))
     extra = [k for k in kinds if k != "planar"]
     if extra:
         from . import contacts
@@ -134,8 +137,13 @@ def extract(part: Part, tolerances: Tolerances = DEFAULT_TOLERANCES, *, kinds: I
 # -- planar pairs -----------------------------------------------------------------------------
 
 
-def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | None = None,
-                  exclude: frozenset = frozenset()) -> list[dict]:
+#: ``extract(room=…)`` is asked only when the face pairs to compare number more than this
+#: many per face in them (a machined part has about one; a plate of 24 × 24 bosses 3 mm
+#: apart, ten)
+ROOM_PAIRS_PER_FACE = 4
+
+
+def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | None = None, room=None) -> list[dict]:
     """Planar candidates, found per direction cell rather than over all pairs.
 
     Unit normals are hashed into a grid of cubes with side = the chord of the angular
@@ -144,11 +152,7 @@ def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | N
     STR-tree over the partner cell's projected polygons.
     """
     faces = [f for f in part.planar_faces if f.area > tol.area_mm2]
-    stats.update(planar_faces=len(faces), meetings=0, pairs_tested=0, excluded=0)
-    if exclude:
-        kept = [f for f in faces if f.index not in exclude]
-        stats["excluded"] = len(faces) - len(kept)
-        faces = kept
+    stats.update(planar_faces=len(faces), meetings=0, pairs_tested=0, no_room_faces=0, no_room_pairs=0)
     if len(faces) < 2:
         return []
     normals = np.array([f.normal for f in faces])
@@ -171,10 +175,25 @@ def _planar_pairs(part: Part, tol: Tolerances, stats: dict, max_width: float | N
     ray = ray_caster(part)
     out: list[dict] = []
     stats["meetings"] = len(meetings)
-    for ka, kb in meetings:
-        ga, gb = cells[ka], cells[kb]
-        direction = _mean_direction(normals[ga])
-        out.extend(_meet(part, faces, ga, gb, direction, tol, ray, stats, max_width))
+    met = [_touching(faces, cells[ka], cells[kb], _mean_direction(normals[cells[ka]])) for ka, kb in meetings]
+    stats["pairs_tested"] = sum(int(m[-1].shape[1]) for m in met)
+    if room is not None and met:
+        # the faces in the pairs, by their position in ``faces``
+        touched = np.unique(np.concatenate([np.concatenate([np.asarray(ga)[pairs[0]], np.asarray(gb)[pairs[1]]])
+                                            for ga, gb, _, _, _, _, _, pairs in met]))
+        if stats["pairs_tested"] > ROOM_PAIRS_PER_FACE * len(touched):
+            no_room = room([faces[i] for i in touched])
+            if no_room:
+                stats["no_room_faces"] = len(no_room)
+                left = np.array([f.index in no_room for f in faces])
+                kept = []
+                for ga, gb, direction, u, v, polys_a, polys_b, pairs in met:
+                    keep = ~(left[np.asarray(ga)[pairs[0]]] | left[np.asarray(gb)[pairs[1]]])
+                    stats["no_room_pairs"] += int(np.count_nonzero(~keep))
+                    kept.append((ga, gb, direction, u, v, polys_a, polys_b, pairs[:, keep]))
+                met = kept
+    for m in met:
+        out.extend(_meet(part, faces, *m, tol, ray, stats, max_width))
     return out
 
 
@@ -184,24 +203,28 @@ def _mean_direction(normals: np.ndarray) -> np.ndarray:
     return m / n if n > 0 else normals[0]
 
 
-def _meet(part: Part, faces: Sequence[Face], ga: np.ndarray, gb: np.ndarray, direction: np.ndarray, tol: Tolerances, ray,
-          stats: dict, max_width: float | None = None) -> list[dict]:
-    """All planar candidates between a group facing +direction and one facing -direction.
-
-    Faces are projected once; the STR-tree query, the fill rays and the transforms are
-    batched over the meeting.
-    """
+def _touching(faces: Sequence[Face], ga, gb, direction: np.ndarray):
+    """A meeting's faces projected once on the plane across ``direction``, and the pairs
+    (2, k: positions in ga, gb) whose projections' boxes touch, from an STR-tree:
+    (ga, gb, direction, u, v, polys_a, polys_b, pairs)."""
     import shapely
 
     u, v = plane_basis(direction)
     origin = np.zeros(3)
     polys_a = [faces[i].polygon(origin, u, v) for i in ga]
     polys_b = [faces[j].polygon(origin, u, v) for j in gb]
-    tree = shapely.STRtree(polys_b)
+    pairs = shapely.STRtree(polys_b).query(polys_a)
+    return ga, gb, direction, u, v, polys_a, polys_b, pairs
+
+
+def _meet(part: Part, faces: Sequence[Face], ga, gb, direction: np.ndarray, u, v, polys_a, polys_b, pairs,
+          tol: Tolerances, ray, stats: dict, max_width: float | None = None) -> list[dict]:
+    """All planar candidates between a group facing +direction and one facing -direction,
+    from the pairs :func:`_touching` found; the fill rays and the transforms are batched
+    over the meeting.
+    """
     cos_tol = tol.cos_angular
     found = []
-    pairs = tree.query(polys_a)
-    stats["pairs_tested"] = stats.get("pairs_tested", 0) + int(pairs.shape[1])
     for ka, kb in zip(pairs[0].tolist(), pairs[1].tolist()):
         fa, fb = faces[ga[ka]], faces[gb[kb]]
         pa, pb = polys_a[ka], polys_b[kb]

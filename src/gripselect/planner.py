@@ -541,30 +541,32 @@ def plan(
     if posing not in POSING:
         raise UsageError(f"unknown posing {posing!r}; choose one of {', '.join(POSING)}")
     t0 = time.perf_counter()
-    max_width, roomless, need = None, frozenset(), None
+    max_width, room, room_key = None, None, None
     if len(part.planar_faces) > LARGE_PART_FACES and posing != "all":
         # on a big part the pairs across many features outnumber the useful ones: those
-        # no device opens to, and those of faces no finger or jaw fits in front of
+        # no device opens to, and (when the pairs far outnumber the faces) those of faces
+        # no finger or jaw fits in front of
         max_width = max(d.max_opening for d in (g, v) if d is not None)
         if geometry:
             from .poses import faces_without_room
             from .raycast import ray_caster
 
-            need, step = _room_needed(g, v, grasp_options)
-            say("extract", f"finger room in front of {len(part.planar_faces)} planar faces")
-            roomless = _memo(part, ("roomless", tolerances, need, step),
-                             lambda: faces_without_room(part, ray_caster(part), need, step, tolerances))
+            room_key = need, step = _room_needed(g, v, grasp_options)
+
+            def room(faces, need=need, step=step):
+                say("extract", f"the room in front of {len(faces)} planar faces")
+                return faces_without_room(part, ray_caster(part), need, step, tolerances, faces=faces)
     stats: dict = {}
     say("extract", f"pairing {len(part.faces)} faces")
-    candidates, stats = _memo(part, ("candidates", tolerances, max_width, roomless), lambda: (
-        tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width, exclude=roomless)), stats))
+    candidates, stats = _memo(part, ("candidates", tolerances, max_width, room_key), lambda: (
+        tuple(extract(part, tolerances, kinds=CANDIDATE_KINDS, stats=stats, max_width=max_width, room=room)), stats))
     if stats.get("too_wide"):
         notes.append(f"{len(part.planar_faces)} planar faces: the {stats['too_wide']} pairs wider than the devices open "
                      f"(over {max_width:g} mm) were left out of the candidates (--posing all keeps them)")
-    if roomless:
-        notes.append(f"{len(roomless)} of {len(part.planar_faces)} planar faces have less than {need:g} mm free in front "
-                     "of them everywhere (the least a finger or jaw of these devices needs): their pairs were left out "
-                     "of the candidates (--posing all keeps them)")
+    if stats.get("no_room_pairs"):
+        notes.append(f"{len(part.planar_faces)} planar faces: {stats['no_room_faces']} have less than {room_key[0]:g} mm "
+                     "free in front of them everywhere (the least a finger or jaw of these devices needs), and their "
+                     f"{stats['no_room_pairs']} pairs were left out of the candidates (--posing all keeps them)")
     timings["extract"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -593,7 +595,7 @@ def plan(
     # they are kept by candidate number, so only for the same candidates (on a big part
     # the pairs left out depend on both devices and on the posing)
     grip_key = ("grips", id(g), None if placement is None else np.asarray(placement.part2world).tobytes(), tolerances,
-                grasp_options, setup.density, setup.acceleration, geometry, max_width, roomless)
+                grasp_options, setup.density, setup.acceleration, geometry, max_width, room_key)
     held, posed_grips = _memo(part, grip_key, lambda: (g, {}))
     if held is not g:
         posed_grips = {}

@@ -1162,10 +1162,11 @@ def _room(cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances, fi
     return most
 
 
-def faces_without_room(part: Part, ray, need: float, step: float, tol: Tolerances = DEFAULT_TOLERANCES) -> frozenset[int]:
+def faces_without_room(part: Part, ray, need: float, step: float, tol: Tolerances = DEFAULT_TOLERANCES,
+                       faces: Sequence | None = None) -> frozenset[int]:
     """The planar faces (their indices) with less than ``need`` mm free in front of them
     everywhere: no finger or jaw that needs that much can touch them, so no pair of
-    theirs can have a pose.
+    theirs can have a pose.  ``faces``: those to test (default: every planar face).
 
     Each face is sampled as :func:`_side_field` samples a contact face (a grid ``step``
     apart, at most 40 × 40, just inside the face; here in the face's own basis, not a
@@ -1175,7 +1176,9 @@ def faces_without_room(part: Part, ray, need: float, step: float, tol: Tolerance
     the cube of the features in a row."""
     import shapely
 
-    faces = [f for f in part.planar_faces if f.area > tol.area_mm2]
+    # (a face whose loops give no region in its plane is never left out)
+    faces = [f for f in (part.planar_faces if faces is None else faces)
+             if f.area > tol.area_mm2 and not f.polygon2d.is_empty]
     if not faces or ray is None:
         return frozenset()
     polys = np.array([f.polygon2d for f in faces], dtype=object)

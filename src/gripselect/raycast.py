@@ -203,8 +203,8 @@ class RayCaster:
     def free_distances(self, points: np.ndarray, directions: np.ndarray, start: float, limit: float) -> np.ndarray:
         """:meth:`free_distance` for many points, each along its own direction (k, 3),
         capped at a finite ``limit``: the triangles whose boxes meet each segment's box,
-        for all the segments in one pass (the room in front of every face of a part
-        with tens of thousands of them)."""
+        found for all the segments in one STR-tree query (the room in front of every
+        face of a part with tens of thousands of them)."""
         if not np.isfinite(limit):
             raise ValueError("free_distances needs a finite limit")
         pts = np.atleast_2d(np.asarray(points, dtype=float))
@@ -216,22 +216,13 @@ class RayCaster:
         pad = 1e-9 * self.scale
         ends = pts + limit * d
         lo, hi = np.minimum(pts, ends) - pad, np.maximum(pts, ends) + pad
-        tri_lo, tri_hi = self._tri_boxes()
-        if len(tri_lo) < BOX_TREE_MIN_TRIANGLES:
-            qs, ts = [], []
-            chunk = max(1, 1_000_000 // len(tri_lo))
-            for a in range(0, len(pts), chunk):
-                meet = np.all(tri_hi[None] >= lo[a:a + chunk, None], axis=2) & np.all(tri_lo[None] <= hi[a:a + chunk, None], axis=2)
-                qi, ti = np.nonzero(meet)
-                qs.append(qi + a)
-                ts.append(ti)
-            qi, ti = np.concatenate(qs), np.concatenate(ts)
-        else:
-            import shapely
+        import shapely
 
-            qi, ti = self._box_tree().query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
-            keep = np.all(tri_hi[ti] >= lo[qi], axis=1) & np.all(tri_lo[ti] <= hi[qi], axis=1)
-            qi, ti = qi[keep], ti[keep]
+        # (through the STR-tree whatever the mesh's size: the segments are many)
+        tri_lo, tri_hi = self._tri_boxes()
+        qi, ti = self._box_tree().query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+        keep = np.all(tri_hi[ti] >= lo[qi], axis=1) & np.all(tri_lo[ti] <= hi[qi], axis=1)
+        qi, ti = qi[keep], ti[keep]
         if len(qi) == 0:
             return out
         s, ok = _moller_trumbore(self.tris[ti], pts[qi], d[qi])
