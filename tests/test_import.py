@@ -24,3 +24,31 @@ def test_import_is_light():
     r = subprocess.run([sys.executable, "-c", CHECK], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "light"
+
+
+CLI_CHECK = f"""
+import contextlib, io, sys
+from gripselect.cli import main
+sys.argv = ["gripselect", "plan", {CUBE!r}, "--gripper", "cdws-gripper", "--vise", "cdws-vise", "--rest-on", "f4",
+            "--expose", "S2", "--json"]
+out = io.StringIO()
+try:
+    with contextlib.redirect_stdout(out):
+        main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+assert '"status": "ok"' in out.getvalue()
+# typer 0.29 and later coerce every option through pydantic (0.1 s of every command:
+# pyproject keeps typer below 0.29); the service's and the CAD stack's modules load only
+# when a command needs them
+heavy = sorted({{m.split(".")[0] for m in sys.modules}} & {{"pydantic", "fastapi", "sqlalchemy", "uvicorn", "OCP", "mujoco",
+                                                        "trimesh", "plotly", "matplotlib", "dask"}})
+assert not heavy, heavy
+print("light")
+"""
+
+
+def test_the_flat_file_cube_command_loads_no_service_or_cad_stack():
+    r = subprocess.run([sys.executable, "-c", CLI_CHECK], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "light"
