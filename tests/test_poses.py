@@ -451,3 +451,19 @@ def test_a_faces_room_is_kept_per_face_and_is_each_candidates_own():
     # the comb's outer sides, 35 mm apart, stay graspable
     outer = max(planar, key=lambda c: c.width)
     assert outer.width == pytest.approx(35)
+
+
+def test_outer_faces_are_those_on_the_extreme_plane_and_found_once_per_part():
+    # the faces a part can stand on: on an L-prism the step's two inner faces are not;
+    # kept on the part (every clamp candidate asks for them)
+    from gripselect.poses import _outer_faces
+    from gripselect.tolerances import DEFAULT_TOLERANCES
+
+    part = part_of(prism([(0, 0), (30, 0), (30, 10), (10, 10), (10, 25), (0, 25)], 20.0))
+    first = _outer_faces(part, DEFAULT_TOLERANCES)
+    assert _outer_faces(part, DEFAULT_TOLERANCES) is first
+    names = {f.name for f in first[0]}
+    inner = {f.name for f in part.planar_faces
+             if (abs(f.normal[2] - 1) < 1e-9 and abs(f.offset - 10) < 1e-9) or (abs(f.normal[0] - 1) < 1e-9 and abs(f.offset - 10) < 1e-9)}
+    assert len(inner) == 2
+    assert names == {f.name for f in part.planar_faces} - inner

@@ -41,8 +41,8 @@ from .part import Part
 from .tolerances import DEFAULT_TOLERANCES, Tolerances, significant
 from .world import Placement
 
-__all__ = ["GraspOptions", "GraspPose", "ClampPose", "PoseTrial", "Load", "grasp_poses", "clamp_poses", "pad_polygon", "faces_without_room",
-           "pose_quality", "clamp_quality", "QUALITY_WEIGHTS", "CLAMP_WEIGHTS", "Floor",
+__all__ = ["GraspOptions", "GraspPose", "ClampPose", "PoseTrial", "Load", "grasp_poses", "clamp_poses", "pad_polygon",
+           "faces_without_room", "pose_quality", "clamp_quality", "QUALITY_WEIGHTS", "CLAMP_WEIGHTS", "Floor",
            "contact_width", "pad_force"]
 
 
@@ -1218,7 +1218,6 @@ def faces_without_room(part: Part, ray, need: float, step: float, tol: Tolerance
 CLAMP_GAP = 0.05
 
 
-
 def clamp_poses(
     part: Part,
     cand: Candidate,
@@ -1337,10 +1336,10 @@ def _outer_faces(part: Part, tol: Tolerances) -> tuple[list, np.ndarray, list]:
         for f in part.planar_faces:
             if f.area <= tol.area_mm2:
                 continue
-            key = np.asarray(f.normal, dtype=float).tobytes()
-            extreme = extremes.get(key)
+            along = np.asarray(f.normal, dtype=float).tobytes()
+            extreme = extremes.get(along)
             if extreme is None:
-                extreme = extremes[key] = float(np.max(part.vertices @ f.normal))
+                extreme = extremes[along] = float(np.max(part.vertices @ f.normal))
             if extreme - f.offset <= tol.linear_mm:
                 out.append(f)
         normals = np.array([f.normal for f in out], dtype=float).reshape(-1, 3)

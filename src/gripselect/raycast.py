@@ -205,6 +205,8 @@ class RayCaster:
         capped at a finite ``limit``: the triangles whose boxes meet each segment's box,
         found for all the segments in one STR-tree query (the room in front of every
         face of a part with tens of thousands of them)."""
+        import shapely
+
         if not np.isfinite(limit):
             raise ValueError("free_distances needs a finite limit")
         pts = np.atleast_2d(np.asarray(points, dtype=float))
@@ -216,8 +218,6 @@ class RayCaster:
         pad = 1e-9 * self.scale
         ends = pts + limit * d
         lo, hi = np.minimum(pts, ends) - pad, np.maximum(pts, ends) + pad
-        import shapely
-
         # (through the STR-tree whatever the mesh's size: the segments are many)
         tri_lo, tri_hi = self._tri_boxes()
         qi, ti = self._box_tree().query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
