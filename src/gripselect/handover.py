@@ -102,11 +102,13 @@ def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys, 
 
 def _plane_distance(x: np.ndarray, z: np.ndarray, poly) -> np.ndarray:
     """Distances (mm) in a plane from points (x, z) to a polygon (or multipolygon): 0 on
-    or in it, else to its nearest edge.  What ``shapely.distance`` gives, on arrays: no point object per
-    sample (the hand-over measures every grasp pose against every clamp pose)."""
+    or in it, else to its nearest edge.  What ``shapely.distance`` gives, on arrays: no
+    point object per sample (the hand-over measures every grasp pose against every
+    clamp pose)."""
     import shapely
 
-    rings = [np.asarray(r.coords, dtype=float) for g in getattr(poly, "geoms", [poly]) for r in (g.exterior, *g.interiors)]
+    rings = [np.asarray(r.coords, dtype=float)
+             for g in getattr(poly, "geoms", [poly]) for r in (g.exterior, *g.interiors)]
     a = np.vstack([r[:-1] for r in rings])
     ab = np.vstack([r[1:] for r in rings]) - a
     length2 = np.einsum("ij,ij->i", ab, ab)

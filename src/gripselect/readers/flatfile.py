@@ -755,7 +755,11 @@ def _cdt(polygon):
     if tris.is_empty:
         return np.zeros((0, 3, 2))
     # every triangle's closed ring of 4 points, in one array: the first 3 of each
-    return shapely.get_coordinates(shapely.get_exterior_ring(shapely.get_parts(tris))).reshape(-1, 4, 2)[:, :3]
+    parts = shapely.get_parts(tris)
+    coords = shapely.get_coordinates(shapely.get_exterior_ring(parts))
+    if len(coords) == 4 * len(parts):
+        return coords.reshape(-1, 4, 2)[:, :3]
+    return np.array([np.asarray(g.exterior.coords)[:3] for g in parts]).reshape(-1, 3, 2)  # (not triangles: kept as found)
 
 
 def _triangles_from_2d(rings2d: list[np.ndarray], idx_loops: list[list[int]], reader: _Reader, rec: _Record, fname: str):
