@@ -20,10 +20,14 @@ print("light")
 """
 
 
-def test_import_is_light():
-    r = subprocess.run([sys.executable, "-c", CHECK], capture_output=True, text=True, timeout=120)
+def _prints_light(code: str) -> None:
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "light"
+
+
+def test_import_is_light():
+    _prints_light(CHECK)
 
 
 CLI_CHECK = f"""
@@ -49,6 +53,4 @@ print("light")
 
 
 def test_the_flat_file_cube_command_loads_no_service_or_cad_stack():
-    r = subprocess.run([sys.executable, "-c", CLI_CHECK], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "light"
+    _prints_light(CLI_CHECK)

@@ -21,15 +21,20 @@ def test_free_distance_known_values():
     assert ray.free_distance(pts[:1], [1, 0, 0], start=6.0, limit=60.0) == pytest.approx([45.0])
 
 
+def _shaft(monkeypatch, tree: bool):
+    """A shaft's ray caster, its finite free distances through the STR-tree or not, and
+    the box round the shaft with 5 mm to spare."""
+    part = parse_flat(shaft(12.0, 50.0), units="mm")
+    monkeypatch.setattr(raycast, "BOX_TREE_MIN_TRIANGLES", 0 if tree else 10**9)
+    return raycast.RayCaster(part), part.vertices.min(axis=0) - 5, part.vertices.max(axis=0) + 5
+
+
 @pytest.mark.parametrize("tree", [False, True])
 def test_free_distance_agrees_with_the_crossings(monkeypatch, tree):
     # the finite-limit path (triangle boxes scanned, or found through the STR-tree) gives
     # what the crossings along the whole line give
-    part = parse_flat(shaft(12.0, 50.0), units="mm")
-    ray = raycast.RayCaster(part)
-    monkeypatch.setattr(raycast, "BOX_TREE_MIN_TRIANGLES", 0 if tree else 10**9)
+    ray, lo, hi = _shaft(monkeypatch, tree)
     rng = np.random.default_rng(7)
-    lo, hi = part.vertices.min(axis=0) - 5, part.vertices.max(axis=0) + 5
     for _ in range(40):
         pts = rng.uniform(lo, hi, size=(int(rng.integers(1, 25)), 3))
         d = rng.normal(size=3)
@@ -46,11 +51,8 @@ def test_free_distance_agrees_with_the_crossings(monkeypatch, tree):
 def test_free_distances_each_along_its_own_direction(monkeypatch, tree):
     # many points, each with its own direction, in one pass: what free_distance gives
     # point by point (itself with the triangle boxes scanned, or through the STR-tree)
-    part = parse_flat(shaft(12.0, 50.0), units="mm")
-    ray = raycast.RayCaster(part)
-    monkeypatch.setattr(raycast, "BOX_TREE_MIN_TRIANGLES", 0 if tree else 10**9)
+    ray, lo, hi = _shaft(monkeypatch, tree)
     rng = np.random.default_rng(11)
-    lo, hi = part.vertices.min(axis=0) - 5, part.vertices.max(axis=0) + 5
     pts = rng.uniform(lo, hi, size=(300, 3))
     dirs = rng.normal(size=(300, 3))
     got = ray.free_distances(pts, dirs, start=0.01, limit=15.0)
