@@ -125,3 +125,21 @@ def test_plans_of_one_part_with_the_same_gripper_and_other_candidates_do_not_sha
     for d in (a, b):
         d.pop("timings_s", None)
     assert a == b
+
+
+def test_face_samples_known_grid_and_the_same_in_a_batch():
+    # a 10 × 4 region sampled 2 mm apart: the grid 0, 2, … 10 by 0, 2, 4, kept where it
+    # lies 0.25 mm inside: x = 2, 4, 6, 8 at y = 2; a 0.4 mm strip gets one point on it
+    import numpy as np
+    import shapely
+
+    from gripselect.poses import _face_samples
+
+    block, strip = shapely.box(0, 0, 10, 4), shapely.box(20, 0, 20.4, 30)
+    fid, x, y = _face_samples(np.array([block], dtype=object), 2.0)
+    assert fid.tolist() == [0] * 4 and x.tolist() == [2, 4, 6, 8] and y.tolist() == [2] * 4
+    fid, x, y = _face_samples(np.array([strip], dtype=object), 2.0)
+    assert len(x) == 1 and strip.contains(shapely.Point(x[0], y[0]))
+    both = _face_samples(np.array([block, strip], dtype=object), 2.0)
+    assert both[0].tolist() == [0] * 4 + [1]
+    assert both[1].tolist() == [2, 4, 6, 8, x[0]] and both[2].tolist() == [2] * 4 + [y[0]]

@@ -1104,30 +1104,52 @@ def _side_field(cand: Candidate, side: int, gripper: Gripper, ray, tol: Toleranc
     """One face's samples (n, 2) in contact (x, z) and the free distances (n,) in front
     of it: a grid over the face region, a quarter of the pad's smaller side apart (at
     most 40 × 40), just inside the face, cast along the face's outward normal."""
-    import shapely
-
     if ray is None:
         return np.zeros((0, 2)), np.zeros(0)
     c2p = np.asarray(cand.contact2part)
     limit = gripper.pad_thickness + gripper.finger_thickness + 10.0
-    region = cand.face_regions[side]
-    minx, miny, maxx, maxy = region.bounds
     step = max(min(gripper.pad_width, gripper.pad_height) / 4, 0.5)
-    nx = int(min(40, max(2, math.ceil((maxx - minx) / step) + 1)))
-    ny = int(min(40, max(2, math.ceil((maxy - miny) / step) + 1)))
-    gx, gy = np.meshgrid(np.linspace(minx, maxx, nx), np.linspace(miny, maxy, ny))
-    pts = np.column_stack([gx.ravel(), gy.ravel()])
-    # sample just inside the face so the point is on it
-    pts = pts[shapely.contains_xy(region.buffer(-min(step / 4, 0.25)), pts[:, 0], pts[:, 1])]
-    if len(pts) == 0:
-        c = region.representative_point()
-        pts = np.array([[c.x, c.y]])
+    _, x, z = _face_samples(np.array([cand.face_regions[side]], dtype=object), step)
+    pts = np.column_stack([x, z])
     sign = 1.0 if side == 0 else -1.0
     local = np.column_stack([pts[:, 0], np.full(len(pts), sign * cand.width / 2), pts[:, 1]])
     world = transform_points(c2p, local)
     normal = sign * np.asarray(cand.axis)  # outward normal of this face
     free = ray.free_distance(world, normal, start=tol.linear_mm, limit=limit)
     return pts, free
+
+
+def _face_samples(regions: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points on each of ``regions`` (an array of polygons, each in its own plane's
+    coordinates) where the room in front of a face is sampled: a grid ``step`` apart
+    over its bounds (at most 40 × 40, as ``np.linspace`` spaces it), kept where it lies
+    just inside the region, or one point on the region when the grid misses it (a
+    region narrower than the step).  (region index (n,), x (n,), y (n,)): the grids in
+    the regions' order, row by row, then the single points."""
+    import shapely
+
+    bounds = shapely.bounds(regions)
+    nx = np.clip(np.ceil((bounds[:, 2] - bounds[:, 0]) / step) + 1, 2, 40).astype(int)
+    ny = np.clip(np.ceil((bounds[:, 3] - bounds[:, 1]) / step) + 1, 2, 40).astype(int)
+    # sample k of region i is column k mod nx, row k div nx of its grid
+    count = nx * ny
+    fid = np.repeat(np.arange(len(regions)), count)
+    k = np.arange(len(fid)) - np.repeat(np.cumsum(count) - count, count)
+    gx, gy = k % nx[fid], k // nx[fid]
+    # np.linspace's arithmetic: start + i × ((stop - start) / (n - 1)), the last one stop
+    x = gx * ((bounds[:, 2] - bounds[:, 0]) / (nx - 1))[fid] + bounds[fid, 0]
+    y = gy * ((bounds[:, 3] - bounds[:, 1]) / (ny - 1))[fid] + bounds[fid, 1]
+    x = np.where(gx == nx[fid] - 1, bounds[fid, 2], x)
+    y = np.where(gy == ny[fid] - 1, bounds[fid, 3], y)
+    inner = shapely.buffer(regions, -min(step / 4, 0.25))
+    shapely.prepare(inner)
+    keep = shapely.contains_xy(inner[fid], x, y)
+    fid, x, y = fid[keep], x[keep], y[keep]
+    bare = np.setdiff1d(np.arange(len(regions)), fid)
+    if len(bare):
+        c = shapely.get_coordinates(shapely.point_on_surface(regions[bare]))
+        fid, x, y = np.concatenate([fid, bare]), np.concatenate([x, c[:, 0]]), np.concatenate([y, c[:, 1]])
+    return fid, x, y
 
 
 def _room(cand: Candidate, side: int, gripper: Gripper, ray, tol: Tolerances, fields: dict) -> float | None:
@@ -1168,39 +1190,18 @@ def faces_without_room(part: Part, ray, need: float, step: float, tol: Tolerance
     everywhere: no finger or jaw that needs that much can touch them, so no pair of
     theirs can have a pose.  ``faces``: those to test (default: every planar face).
 
-    Each face is sampled as :func:`_side_field` samples a contact face (a grid ``step``
-    apart, at most 40 × 40, just inside the face; here in the face's own basis, not a
-    candidate's frame) and cast along its outward normal; every face's samples in one
+    Each face is sampled as :func:`_side_field` samples a contact face
+    (:func:`_face_samples`; here in the face's own basis, not a candidate's frame) and
+    cast along its outward normal; every face's samples in one
     :meth:`~gripselect.raycast.RayCaster.free_distances` pass.  On a part with tens of
     thousands of faces the walls a slot apart outnumber the rest, and their pairs grow as
     the cube of the features in a row."""
-    import shapely
-
     # (a face whose loops give no region in its plane is never left out)
     faces = [f for f in (part.planar_faces if faces is None else faces)
              if f.area > tol.area_mm2 and not f.polygon2d.is_empty]
     if not faces or ray is None:
         return frozenset()
-    polys = np.array([f.polygon2d for f in faces], dtype=object)
-    inner = shapely.buffer(polys, -min(step / 4, 0.25))
-    shapely.prepare(inner)
-    bounds = shapely.bounds(polys)
-    nx = np.clip(np.ceil((bounds[:, 2] - bounds[:, 0]) / step) + 1, 2, 40).astype(int)
-    ny = np.clip(np.ceil((bounds[:, 3] - bounds[:, 1]) / step) + 1, 2, 40).astype(int)
-    # every face's grid at once: sample k of face i is (k mod nx, k div nx) on its grid
-    count = nx * ny
-    fid = np.repeat(np.arange(len(faces)), count)
-    k = np.arange(len(fid)) - np.repeat(np.cumsum(count) - count, count)
-    gx, gy = k % nx[fid], k // nx[fid]
-    x = bounds[fid, 0] + (bounds[fid, 2] - bounds[fid, 0]) * gx / (nx[fid] - 1)
-    y = bounds[fid, 1] + (bounds[fid, 3] - bounds[fid, 1]) * gy / (ny[fid] - 1)
-    keep = shapely.contains_xy(inner[fid], x, y)
-    fid, x, y = fid[keep], x[keep], y[keep]
-    # a face no grid point falls in (narrower than the step) is sampled at one point on it
-    bare = np.setdiff1d(np.arange(len(faces)), fid)
-    if len(bare):
-        c = shapely.get_coordinates(shapely.point_on_surface(polys[bare]))
-        fid, x, y = np.concatenate([fid, bare]), np.concatenate([x, c[:, 0]]), np.concatenate([y, c[:, 1]])
+    fid, x, y = _face_samples(np.array([f.polygon2d for f in faces], dtype=object), step)
     basis = np.array([np.concatenate(f.basis) for f in faces]).reshape(-1, 2, 3)
     normals = np.array([f.normal for f in faces], dtype=float)
     offsets = np.array([f.offset for f in faces], dtype=float)
