@@ -89,8 +89,6 @@ def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys, 
     """The least exact distance (mm) from part-frame points to polygons lying in a
     contact frame's plane at contact y: the height over the plane and the in-plane
     distance to the polygon, together.  ``part2contact``: the frame's inverse, if known."""
-    import shapely
-
     if len(points) == 0 or not polys:
         return math.inf
     if part2contact is None:

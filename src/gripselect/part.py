@@ -129,7 +129,6 @@ def planar_polygon(loops: Sequence[np.ndarray], origin, u, v, grid: float = DEFA
     Returns a shapely Polygon or MultiPolygon (possibly empty), mm.  Holes are cut with
     a snap-rounded overlay on a ``grid`` (mm) for robustness.
     """
-    import shapely
     from shapely.geometry import Polygon
 
     origin = np.asarray(origin, dtype=float)

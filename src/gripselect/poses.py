@@ -296,9 +296,6 @@ def grasp_poses(
     ``floors``: more planes every gripper box must stay above, besides the table (e.g.
     the tops of the vise jaws at the hand-over, see :class:`Floor`); the pad placement
     solves against all of them at once, each being a half-plane of pad centres."""
-    import shapely
-    from shapely.geometry import Point
-
     c2p = np.asarray(cand.contact2part)
     overlap = cand.overlap
     if cand.face_regions[0] is None or overlap.is_empty:
@@ -918,8 +915,6 @@ def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper
     that float noise makes empty in one frame and not in another, and the result must
     not depend on the part's frame.
     """
-    from shapely.geometry import Point
-
     pu, pv = overlap_pts @ x2, overlap_pts @ z2
     span_u, span_v = float(np.ptp(pu)), float(np.ptp(pv))
     fits = (span_u >= gripper.pad_width - 1e-9) and (span_v >= gripper.pad_height - 1e-9)
