@@ -85,14 +85,12 @@ def _boundary(polys, contact2part: np.ndarray, y: float) -> np.ndarray:
     return transform_points(contact2part, np.column_stack([xy[:, 0], np.full(len(xy), y), xy[:, 1]]))
 
 
-def _to_polygons(points: np.ndarray, contact2part: np.ndarray, y: float, polys, part2contact=None) -> float:
+def _to_polygons(points: np.ndarray, part2contact: np.ndarray, y: float, polys) -> float:
     """The least exact distance (mm) from part-frame points to polygons lying in a
-    contact frame's plane at contact y: the height over the plane and the in-plane
-    distance to the polygon, together.  ``part2contact``: the frame's inverse, if known."""
+    contact frame's plane at contact y (``part2contact``: the part → contact frame): the
+    height over the plane and the in-plane distance to the polygon, together."""
     if len(points) == 0 or not polys:
         return math.inf
-    if part2contact is None:
-        part2contact = invert(np.asarray(contact2part, dtype=float))
     q = transform_points(part2contact, points)
     h = q[:, 1] - y
     return min(float(np.sqrt(h * h + _plane_distance(q[:, 0], q[:, 2], g) ** 2).min()) for g in polys)
@@ -118,11 +116,11 @@ def _plane_distance(x: np.ndarray, z: np.ndarray, poly) -> np.ndarray:
     return d
 
 
-def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds=None) -> bool:
+def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds) -> bool:
     """Whether grip polygons (grip contact (x, z) at y = gy) and clamp polygons (clamp
     contact (x, z) at y = cy), in two planes that are not parallel, cut through each
     other: both meet the planes' common line at a common point.  ``bounds``: the grip
-    polygons' bounds, if known."""
+    polygons' (x, z) bounds."""
     import shapely
 
     # the clamp-frame height over the clamp plane, for grip-plane points (x, z): affine
@@ -130,7 +128,7 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds=None) -
     c = float(g2c[1, 1] * gy + g2c[1, 3]) - cy
     if math.hypot(a, b) < 1e-12:
         return False
-    x0, z0, x1, z1 = shapely.union_all(gpolys).bounds if bounds is None else bounds
+    x0, z0, x1, z1 = bounds
     r = math.hypot(x1 - x0, z1 - z0) + 1.0
     mx, mz = (x0 + x1) / 2, (z0 + z1) / 2
     # the line a x + b z + c = 0, through the point nearest the box centre
@@ -269,8 +267,7 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
         # against the other's exact polygons (less the boundary sampling's error)
         if _cross(gpolys, gy, cpolys, cy, g2c, gxz):
             return 0.0
-        d = min(_to_polygons(gbound(), clamp_c2p, cy, cpolys, clamps.inverse),
-                _to_polygons(cbound(), grip_c2p, gy, gpolys, grips.inverse))
+        d = min(_to_polygons(gbound(), clamps.inverse, cy, cpolys), _to_polygons(cbound(), grips.inverse, gy, gpolys))
         best = min(best, max(0.0, d - SAMPLE_MM / 2))
     return best
 
