@@ -1294,10 +1294,8 @@ def clamp_poses(
                                depth=depth, contact_area=area, patches=tuple(patches), quality=quality, terms=terms))
         trials.append(PoseTrial(label, ()))
     # ties go by the support faces' positions in the part, never by their names
-    index = part.__dict__.get("_face_index_memo")
-    if index is None:
-        index = part.__dict__["_face_index_memo"] = {f.name: f.index for f in part.faces}
-    poses.sort(key=lambda q: (-significant(q.quality), tuple(index[n] for n in q.support)))
+    by_name = part.face_by_name
+    poses.sort(key=lambda q: (-significant(q.quality), tuple(by_name[n].index for n in q.support)))
     return poses, trials
 
 
