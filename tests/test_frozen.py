@@ -51,6 +51,12 @@ FROZEN = [
     ("0-1-3-10-10-23.step", TWO, "no_handover", ("f14",), None, ("f2", "f5"), None, 45.62700408849431,
      "was no_grip: the 22 mm pads cover under 25 % of this 10 mm MFCAD part's faces; contact is now judged by "
      "force (13.3) and grips exist, but none hands over into the vise: no_handover (13.4)"),
+    ("nist_ftc_10_asme1_rb.stp", ("franka-hand", "orange-vise-ov45-160ss3"), "ok", ("f211",), ("f212", "f214"),
+     ("f109", "f214"), 93.92437223337551, 83.97847404196676,
+     "was f72 & f167 (91.06), which --posing all never selected: best-first posing left f212 & f214 unposed, "
+     "its bound (score.grip_bound) counting the contact of f212 alone (203 mm² of the 289 mm² pad), though the "
+     "pad reaches onto f109, coplanar with it (13.2), and the grasp scores 93.92.  The bound now counts the "
+     "joined faces, and best-first selects what posing every candidate selects"),
     # (a pad's overlay with one of this part's faces is near-degenerate: the plain overlay
     # raises a TopologyException and the snap-rounded one must take over, see poses._overlay)
     ("gehause_rohteil.stp", ("franka-hand", "cdws-vise"), "ok", ("f21", "f32", "f43", "f48", "f64", "f65", "f71"),

@@ -296,8 +296,10 @@ def _room_needed(g, v, grasp_options) -> tuple[float, float]:
     return min(needs), min(steps)
 
 
-def _scorers(part, by_id, gripper, vise, load, scoring, geometry):
-    """(grip score, clamp score, grip bound, clamp bound) functions of an evaluation."""
+def _scorers(part, by_id, gripper, vise, load, scoring, geometry, placement=None, grasp_options=None, tolerances=None):
+    """(grip score, clamp score, grip bound, clamp bound) functions of an evaluation;
+    the grip bound knows the pose on the table and the posing's options (see
+    :func:`gripselect.score.grip_bound`)."""
     from .score import clamp_bound, grip_bound, pose_score, robust_grip_score
 
     if scoring == "seed" or not geometry:
@@ -318,7 +320,8 @@ def _scorers(part, by_id, gripper, vise, load, scoring, geometry):
         return pose_score(ev, scoring)
 
     def gb(ev):
-        return grip_bound(part, by_id[ev.candidate], gripper, load, scoring)
+        return grip_bound(part, by_id[ev.candidate], gripper, load, scoring, placement=placement,
+                          options=grasp_options, tolerances=tolerances)
 
     def cb(ev):
         return clamp_bound(part, by_id[ev.candidate], vise, scoring)
@@ -645,7 +648,8 @@ def plan(
     timings["filter"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    grip_score, clamp_score, grip_bound_of, clamp_bound_of = _scorers(part, by_id, g, v, load, scoring, geometry)
+    grip_score, clamp_score, grip_bound_of, clamp_bound_of = _scorers(part, by_id, g, v, load, scoring, geometry,
+                                                                      placement, grasp_options, tolerances)
     timings["score"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

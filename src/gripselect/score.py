@@ -143,7 +143,8 @@ def robust_grip_score(part: Part, cand: Candidate, evaluation, gripper, load, no
     return Score(value=float(value), scorer="robust", breakdown=breakdown)
 
 
-def grip_bound(part: Part, cand: Candidate, gripper, load, scoring: str) -> float:
+def grip_bound(part: Part, cand: Candidate, gripper, load, scoring: str, *, placement=None, options=None,
+               tolerances=None) -> float:
     """An upper bound on the score any pose of this grip can reach, cheap (no poses).
 
     Used to pose candidates best first (see gripselect.select.Ranking): a candidate is
@@ -152,28 +153,37 @@ def grip_bound(part: Part, cand: Candidate, gripper, load, scoring: str) -> floa
     :func:`gripselect.poses.pose_quality` is bounded: holding by 2μF over the
     tangential part of the load along gravity (the limit surface can do no better
     than pure sliding; λ is a minimum over load directions that include that one);
-    contact by the smaller face's area over the pad's; centring by the distance from
-    the centre of mass to the overlap, less the pad's half-diagonal (the pad centre
-    may overhang the overlap by that much); clearance and the from-above tie-break by
-    their maxima.  ``robust`` bounds holding by 1 (its friction is perturbed).
+    contact by :func:`contact_bound` (the regions a pad can touch, their area and
+    width); centring by the distance from the centre of mass to the overlap (to the
+    farther region, when coplanar faces join them), less the pad's half-diagonal (the
+    pad centre may overhang by that much);
+    clearance, with the part on the table (``placement``), by the height of the
+    regions' highest point (a pad touches both regions, so its lowest point is no
+    higher than theirs), else by its maximum; the from-above tie-break by its maximum.
+    ``robust`` bounds holding by 1 (its friction is perturbed).
+    ``options`` (GraspOptions) and ``tolerances``: the posing's, which decide the
+    regions joined with coplanar faces and the pad's gap off the face.
     """
     import math
 
     from .geometry import invert
     from .mechanics import G
-    from .poses import QUALITY_WEIGHTS, SAFETY_FULL
+    from .poses import CLEARANCE_FULL, QUALITY_WEIGHTS, SAFETY_FULL
 
     if scoring == "seed":
         return seed_score(part, cand).value
     w = QUALITY_WEIGHTS
-    pad_area = gripper.pad_width * gripper.pad_height
-    lines = cand.meta.get("line", (False, False))
-    c_ub = 1.0
-    for region, line in zip(cand.face_regions, lines):
-        if not line and region is not None:
-            c_ub = min(c_ub, float(region.area) / pad_area)
+    regions = _pad_regions(part, cand, gripper, tolerances)
+    c_ub = contact_bound(cand, gripper, regions)
     h_ub = 1.0
     c2p = np.asarray(cand.contact2part)
+    cl_ub = 1.0
+    if placement is not None and all(r is not None and not r.is_empty for r in regions):
+        from .poses import GraspOptions
+
+        gap = (options or GraspOptions()).contact_gap
+        cl_ub = float(np.clip(_highest_touch(cand, np.asarray(placement.part2world) @ c2p, regions, gap)
+                              / CLEARANCE_FULL, 0.0, 1.0))
     if load is not None and scoring != "robust":
         if load.up is not None:
             g_c = c2p[:3, :3].T @ (-np.asarray(load.up, dtype=float))
@@ -186,11 +196,96 @@ def grip_bound(part: Part, cand: Candidate, gripper, load, scoring: str) -> floa
     com = (invert(c2p) @ np.append(part.centroid, 1.0))[:3]
     from shapely.geometry import Point
 
-    d_plane = float(cand.overlap.distance(Point(float(com[0]), float(com[2])))) if not cand.overlap.is_empty else 0.0
+    at = Point(float(com[0]), float(com[2]))
+    joined = any(r is not f for r, f in zip(regions, cand.face_regions))
+    if joined and all(r is not None and not r.is_empty for r in regions):
+        # joined with coplanar faces: the pads' common part may lie beyond the two faces'
+        # overlap, but a pad touches both regions
+        d_plane = max(float(r.distance(at)) for r in regions)
+    else:
+        d_plane = float(cand.overlap.distance(at)) if not cand.overlap.is_empty else 0.0
     half_diag = 0.5 * math.hypot(gripper.pad_width, gripper.pad_height)
     d = math.hypot(max(0.0, d_plane - half_diag), float(com[1]))
     cent_ub = 1.0 / (1.0 + d / max(part.radius, 1e-9))
-    return 100 * (w["holding"] * h_ub + w["contact"] * c_ub + w["centring"] * cent_ub + w["clearance"]) + 0.1
+    return 100 * (w["holding"] * h_ub + w["contact"] * c_ub + w["centring"] * cent_ub + w["clearance"] * cl_ub) + 0.1
+
+
+#: slack added to the bounds' geometric terms, for the posing's patches rounded to the
+#: 1e-6 mm grid (their areas and heights may exceed the exact ones by that much)
+BOUND_SLACK = 1e-6
+
+
+def _pad_regions(part: Part, cand: Candidate, gripper, tolerances) -> tuple:
+    """The two regions a pad of this candidate can touch, as the posing sees them: each
+    contact face joined with the coplanar faces facing the same way within the pad's
+    diagonal (:func:`gripselect.poses._joined_regions`, kept on the part, so the posing
+    that follows reuses them)."""
+    import math
+
+    from .poses import _joined_regions
+    from .tolerances import DEFAULT_TOLERANCES
+
+    if cand.face_regions[0] is None:
+        return cand.face_regions
+    a, b, _, _ = _joined_regions(part, cand, tolerances or DEFAULT_TOLERANCES,
+                                 reach=math.hypot(gripper.pad_width, gripper.pad_height))
+    return a, b
+
+
+def contact_bound(cand: Candidate, gripper, regions) -> float:
+    """An upper bound (0…1) on the contact term of any pose, the smaller pad's share
+    of its face.  Per flat side, the share is at most the region's area over the
+    pad's, and at most its width times the pad's diagonal over the pad's area (a pad
+    meets a strip w wide, the region's narrowest enclosing rectangle, in chords no
+    longer than its diagonal).  A line contact's share, the line under the pad over
+    the pad's chord along it, is at most the line's length (its strip's area over
+    LINE_WIDTH) over the pad's shorter side, the shortest such chord."""
+    import math
+
+    import shapely
+
+    from .contacts import LINE_WIDTH
+
+    pad_area = gripper.pad_width * gripper.pad_height
+    diag = math.hypot(gripper.pad_width, gripper.pad_height)
+    lines = cand.meta.get("line", (False, False))
+    c_ub = 1.0
+    for region, line in zip(regions, lines):
+        if region is None:
+            continue
+        if region.is_empty:
+            return 0.0
+        if line:
+            c_ub = min(c_ub, float(region.area) / (LINE_WIDTH * min(gripper.pad_width, gripper.pad_height)))
+            continue
+        c_ub = min(c_ub, float(region.area) / pad_area)
+        rect = shapely.minimum_rotated_rectangle(region)
+        if rect.geom_type == "Polygon":
+            ring = np.asarray(rect.exterior.coords)[:4]
+            sides = np.linalg.norm(np.diff(np.vstack([ring, ring[:1]]), axis=0), axis=1)
+            c_ub = min(c_ub, float(sides.min()) * diag / pad_area)
+        else:  # a segment or a point: no area
+            c_ub = 0.0
+    return min(1.0, c_ub + BOUND_SLACK)
+
+
+def _highest_touch(cand: Candidate, c2w: np.ndarray, regions, gap: float) -> float:
+    """An upper bound (mm above the table) on the lowest point of the gripper in any
+    pose of this candidate: a pad touches both regions, so some point of each pad lies
+    over its region, at most ``gap`` off the face along the contact y axis; the pad's
+    (and so the gripper's) lowest point is no higher than the lower of the two
+    regions' highest points."""
+    import shapely
+
+    half = float(cand.width) / 2
+    rz = c2w[2]
+    tops = []
+    for region, y in zip(regions, (half, -half)):
+        pts = shapely.get_coordinates(region.convex_hull)
+        if len(pts) == 0:
+            return float("inf")
+        tops.append(float((pts[:, 0] * rz[0] + pts[:, 1] * rz[2]).max()) + rz[1] * y + rz[3])
+    return min(tops) + abs(float(rz[1])) * gap + BOUND_SLACK
 
 
 def clamp_bound(part: Part, cand: Candidate, vise, scoring: str) -> float:
