@@ -467,3 +467,40 @@ def test_outer_faces_are_those_on_the_extreme_plane_and_found_once_per_part():
              if (abs(f.normal[2] - 1) < 1e-9 and abs(f.offset - 10) < 1e-9) or (abs(f.normal[0] - 1) < 1e-9 and abs(f.offset - 10) < 1e-9)}
     assert len(inner) == 2
     assert names == {f.name for f in part.planar_faces} - inner
+
+
+def test_above_floors_empty_agrees_with_shapely():
+    # the pad search's shortcut: no pad centre in the box lies above every floor line
+    from shapely.geometry import Polygon
+
+    from gripselect.poses import _above_floors_empty, _halfplane
+
+    x2, z2 = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    up = np.array([0.0, 1.0])
+    assert _above_floors_empty((0, 10, 0, 10), x2, z2, [(up, 11.0)])
+    assert not _above_floors_empty((0, 10, 0, 10), x2, z2, [(up, 9.0)])
+    assert not _above_floors_empty((0, 10, 0, 10), x2, z2, [(up, 10.0 + 5e-6)])  # within the margin
+    assert not _above_floors_empty((0, 10, 0, 10), x2, z2, [(np.zeros(2), 5.0)])  # a floor the search ignores
+    # two floors, each satisfiable in the box, but not both at once
+    assert _above_floors_empty((0, 10, 0, 10), x2, z2, [(np.array([1.0, 1.0]), 15.0), (np.array([-1.0, -1.0]), -4.0)])
+    rng = np.random.default_rng(3)
+    seen = {"empty": 0, "kept": 0}
+    for _ in range(400):
+        phi = rng.uniform(0, 2 * math.pi)
+        x2 = np.array([math.sin(phi), -math.cos(phi)])
+        z2 = np.array([math.cos(phi), math.sin(phi)])
+        lo_u, lo_v = rng.uniform(-20, 20, 2)
+        box_uv = (lo_u, lo_u + rng.uniform(1, 30), lo_v, lo_v + rng.uniform(1, 30))
+        lines = [(rng.normal(size=2), float(rng.uniform(-30, 30))) for _ in range(int(rng.integers(1, 3)))]
+        corners = [(u, v) for u, v in ((box_uv[0], box_uv[2]), (box_uv[1], box_uv[2]), (box_uv[1], box_uv[3]),
+                                       (box_uv[0], box_uv[3]))]
+        region = Polygon([u * x2 + v * z2 for u, v in corners])
+        for n, off in lines:
+            region = region.intersection(_halfplane(n, off, 1e3))
+        empty = _above_floors_empty(box_uv, x2, z2, lines)
+        if empty:
+            assert region.area < 1e-6  # nothing of the box is above every floor
+            seen["empty"] += 1
+        elif region.area > 1e-3:
+            seen["kept"] += 1
+    assert seen["empty"] > 50 and seen["kept"] > 50

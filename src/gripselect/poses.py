@@ -949,6 +949,10 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     import shapely
 
     lo_u, hi_u, lo_v, hi_v = box_uv
+    if lines and _above_floors_empty(box_uv, x2, z2, lines):
+        # no pad centre that can touch the faces is above every floor (a part below the
+        # jaw tops at the hand-over): the search below would find none either
+        return None
     a = x2[None, :] * gripper.pad_width / 2
     b = z2[None, :] * gripper.pad_height / 2
 
@@ -1031,6 +1035,40 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     if fine is not None and round(fine_score, 6) > round(score, 6):
         return fine
     return best
+
+
+#: the margin (mm, in the floors' units) by which _above_floors_empty widens the box and
+#: relaxes the floors, far above the 1e-6 the search accepts a point below a floor by
+FLOOR_EMPTY_MARGIN = 1e-5
+
+
+def _above_floors_empty(box_uv, x2: np.ndarray, z2: np.ndarray, lines, margin: float = FLOOR_EMPTY_MARGIN) -> bool:
+    """True if no point of the box of pad centres (``box_uv``: low and high along x2,
+    then along z2) satisfies every floor line (n·p ≥ offset), even with the box widened
+    and the lines relaxed by ``margin``: the box clipped by each line in turn (a convex
+    polygon cut by a half-plane).  A True answer is exact for :func:`_best_overhang`,
+    whose candidates all lie in the box and above the lines within 1e-6."""
+    lo_u, hi_u, lo_v, hi_v = box_uv
+    corners = ((lo_u - margin, lo_v - margin), (hi_u + margin, lo_v - margin), (hi_u + margin, hi_v + margin),
+               (lo_u - margin, hi_v + margin))
+    pts = [(u * float(x2[0]) + v * float(z2[0]), u * float(x2[1]) + v * float(z2[1])) for u, v in corners]
+    for n, off in lines:
+        n0, n1 = float(n[0]), float(n[1])
+        if n0 * n0 + n1 * n1 < 1e-18:
+            continue  # a floor parallel to the contact plane: the search does not snap to it
+        side = [x * n0 + y * n1 - (off - margin) for x, y in pts]
+        out = []
+        for i in range(len(pts)):
+            j = (i + 1) % len(pts)
+            if side[i] >= 0:
+                out.append(pts[i])
+            if (side[i] >= 0) != (side[j] >= 0):
+                t = side[i] / (side[i] - side[j])
+                out.append((pts[i][0] + t * (pts[j][0] - pts[i][0]), pts[i][1] + t * (pts[j][1] - pts[i][1])))
+        if not out:
+            return True
+        pts = out
+    return False
 
 
 #: how far (a fraction of their distance) the cell centres that estimate a pad's cover
