@@ -319,3 +319,38 @@ def test_plane_distance_is_shapelys_on_arrays():
         assert np.any(got == 0.0) and np.any(got > 1.0)
     # a point on an edge, and one in the hole (1 mm from its rim)
     assert _plane_distance(np.array([6.0, 0.0]), np.array([0.0, 0.0]), shapes[0]) == pytest.approx([0.0, 1.0])
+
+
+def test_patch_distance_below_stops_only_when_the_answer_is_known():
+    # with ``below`` the measure may stop at the first pair of sides nearer than it (the
+    # hand-over's other pose pairs only count), so it returns a distance the patches come
+    # within; otherwise, and whenever the least distance is not below, the exact one
+    from scipy.spatial.transform import Rotation
+    from shapely.geometry import box as rect
+
+    rng = np.random.default_rng(11)
+    seen = {"stopped": 0, "full": 0}
+    for _ in range(150):
+        g2p = np.eye(4)
+        c2p = np.eye(4)
+        c2p[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 30))).as_matrix()
+        c2p[:3, 3] = rng.uniform(-15, 15, 3)
+        def patches():
+            out = []
+            for _ in range(2):
+                x0, z0 = rng.uniform(-15, 10, 2)
+                out.append(rect(x0, z0, x0 + rng.uniform(2, 12), z0 + rng.uniform(2, 12)))
+            return tuple(out)
+        gw, cw = rng.uniform(5, 30), rng.uniform(5, 30)
+        gp, cp = patches(), patches()
+        exact = patch_distance(g2p, gw, gp, c2p, cw, cp)
+        assert exact >= 0.0
+        for b in (exact / 2, exact + 1.0, 5.0):
+            got = patch_distance(g2p, gw, gp, c2p, cw, cp, below=b)
+            if exact < b:
+                assert exact - 1e-12 <= got < b
+                seen["stopped"] += got > exact
+            else:
+                assert got == exact
+                seen["full"] += 1
+    assert seen["full"] > 50 and seen["stopped"] > 0

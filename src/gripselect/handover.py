@@ -54,6 +54,9 @@ class Conflict:
     kind: str
     message: str
     depth: float = 0.0
+    #: False for a ``patches`` conflict measured only until it was known: the distance in
+    #: the message is one the patches come within, not necessarily the least
+    exact: bool = True
 
 
 def faces_conflict(grip_faces, clamp_faces, clamp_id: int) -> Conflict | None:
@@ -152,11 +155,11 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds) -> boo
 
 
 def _gap(a, b) -> float:
-    """The distance (mm) between two axis-aligned boxes (low, high), 0 when they meet
-    (on floats: it runs per pose pair)."""
+    """The distance (mm) between two axis-aligned boxes (low, high: 3 floats each), 0
+    when they meet (on Python floats: it runs per pose pair)."""
     total = 0.0
     for lo_a, hi_a, lo_b, hi_b in zip(a[0], a[1], b[0], b[1]):
-        d = max(0.0, float(lo_a) - float(hi_b), float(lo_b) - float(hi_a))
+        d = max(0.0, lo_a - hi_b, lo_b - hi_a)
         total += d * d
     return math.sqrt(total)
 
@@ -198,10 +201,12 @@ def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> _Sides:
             x0, z0, x1, z1 = bounds
             corners = transform_points(np.asarray(c2p, dtype=float),
                                        np.array([[x, y, z] for x in (x0, x1) for z in (z0, z1)]))
-            box = (corners.min(axis=0), corners.max(axis=0))
+            box = (tuple(corners.min(axis=0).tolist()), tuple(corners.max(axis=0).tolist()))
         out.append((y, polys, boundary, box, bounds))
     boxes = [side[3] for side in out if side[3] is not None]
-    out.box = (np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)) if boxes else None
+    # (tuples of floats: _gap runs on every pose pair, and reads them faster than arrays)
+    out.box = (tuple(min(v) for v in zip(*(b[0] for b in boxes))),
+               tuple(max(v) for v in zip(*(b[1] for b in boxes)))) if boxes else None
     out.inverse = invert(np.asarray(c2p, dtype=float))
     if memo is not None:
         memo[key] = (c2p, out)
@@ -209,7 +214,8 @@ def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> _Sides:
 
 
 def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_c2p: np.ndarray, clamp_width: float,
-                   clamp_patches, at_least: float | None = None, *, grip_pose=None, clamp_pose=None) -> float:
+                   clamp_patches, at_least: float | None = None, *, grip_pose=None, clamp_pose=None,
+                   below: float | None = None) -> float:
     """The least distance (mm) on the part between a grasp's pad patches and a clamp's
     jaw patches (each as shapely polygons in its candidate's contact (x, z), at contact
     y = ±width/2).  Patches in one plane are compared exactly in that plane.  Otherwise
@@ -220,8 +226,11 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
 
     ``at_least`` (mm): the caller only needs to know whether the distance is below it;
     when the patches' bounding boxes are already that far apart, that lower bound is
-    returned without sampling.  ``grip_pose`` / ``clamp_pose``: the poses the patches
-    belong to, on which their boundary samples are kept for the next call."""
+    returned without sampling.  ``below`` (mm): the caller only needs to know whether
+    the distance is below this; the first pair of sides that comes nearer ends the
+    measure, and its distance (not necessarily the least) is returned.
+    ``grip_pose`` / ``clamp_pose``: the poses the patches belong to, on which their
+    boundary samples are kept for the next call."""
     import shapely
 
     grips = _sides(grip_c2p, grip_width, grip_patches, grip_pose)
@@ -247,6 +256,8 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     for box_gap, _, (gy, gpolys, gbound, gxz), (cy, cpolys, cbound) in pairs:
         # these two sides' bounding boxes are too far apart for them to give less than
         # the best so far (even less the sampling's allowance): skip them
+        if best <= 0.0 or (below is not None and best < below):
+            break  # they touch (no pair can come nearer), or near enough for the caller
         if box_gap - SAMPLE_MM / 2 >= best:
             continue
         # the grip patch plane in the clamp frame: its normal is the grip's y axis
@@ -267,23 +278,32 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
         # against the other's exact polygons (less the boundary sampling's error)
         if _cross(gpolys, gy, cpolys, cy, g2c, gxz):
             return 0.0
-        d = min(_to_polygons(gbound(), clamps.inverse, cy, cpolys), _to_polygons(cbound(), grips.inverse, gy, gpolys))
+        d = _to_polygons(gbound(), clamps.inverse, cy, cpolys)
+        # the other way round only when it can still matter: not when these samples
+        # already touch, nor when the caller's ``below`` is already met
+        near = min(best, max(0.0, d - SAMPLE_MM / 2))
+        if near > 0.0 and (below is None or near >= below):
+            d = min(d, _to_polygons(cbound(), grips.inverse, gy, gpolys))
         best = min(best, max(0.0, d - SAMPLE_MM / 2))
     return best
 
 
-def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: float = HANDOVER_CLEARANCE) -> Conflict | None:
+def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: float = HANDOVER_CLEARANCE,
+             exact: bool = True) -> Conflict | None:
     """Why this grasp pose cannot hand the part over into this clamp pose, or None.
 
     grip_cand, clamp_cand : the candidates (contact frames, widths, ids).
     grasp : a :class:`gripselect.poses.GraspPose`; clamp : a :class:`gripselect.poses.ClampPose`.
+    exact : False when only whether they conflict matters: a ``patches`` conflict is
+        then measured only until the patches are known to be too close (its message
+        gives a distance they come within, and ``exact`` is False).
     """
     d = patch_distance(np.asarray(grip_cand.contact2part), grip_cand.width, grasp.patches,
                        np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, at_least=clearance,
-                       grip_pose=grasp, clamp_pose=clamp)
+                       grip_pose=grasp, clamp_pose=clamp, below=None if exact else clearance)
     if d < clearance:
         return Conflict("patches", f"the pads come within {d:.1f} mm of the jaws' contact patches on the part "
-                                   f"(the hand-over needs {clearance:g} mm)")
+                                   f"(the hand-over needs {clearance:g} mm)", exact=exact or d <= 0.0)
     jaws = vise_boxes(vise, clamp_cand.width)
     v2p = clamp.vise2part
     stages = (

@@ -172,13 +172,17 @@ class _Handover:
         # passes (the refined second pass meets the same pose pairs again)
         self._cache = {} if cache is None else cache
 
-    def _conflict(self, cg, gp, cc, cp):
+    def _conflict(self, cg, gp, cc, cp, exact: bool = False):
+        """The conflict of a grasp pose with a clamp pose (kept), or None; ``exact``:
+        its message must give the least distance (see handover.conflict), as the first
+        conflict of a pair of candidates is reported; the others only count."""
         from .handover import conflict
 
         key = (id(gp), id(cp))
         hit = self._cache.get(key)
-        if hit is None or hit[0] is not gp or hit[1] is not cp:
-            hit = self._cache[key] = (gp, cp, conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance))
+        if hit is None or hit[0] is not gp or hit[1] is not cp or (exact and hit[2] is not None and not hit[2].exact):
+            hit = self._cache[key] = (gp, cp, conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance,
+                                                       exact=exact))
         return hit[2]
 
     def __call__(self, grip: Evaluation, clamp: Evaluation):
@@ -188,7 +192,7 @@ class _Handover:
         first = None
         for j, cp in enumerate(clamp.poses):
             for i, gp in enumerate(list(grip.poses) + self.extra.get(grip.candidate, [])):
-                why = self._conflict(cg, gp, cc, cp)
+                why = self._conflict(cg, gp, cc, cp, exact=first is None)
                 if why is None:
                     return None, i, j
                 first = first or why
