@@ -127,3 +127,21 @@ def test_setup_device_errors_name_the_setup_file(tmp_path):
     with pytest.raises(DeviceError, match=r"cell3\.toml: field gripper: expected a built-in device name \(.*\) or a device file, "
                                           r"found an empty name"):
         load_setup(p)
+
+
+def test_a_builtin_is_read_once_while_its_file_is_unchanged(tmp_path):
+    import shutil
+
+    from gripselect import devices
+
+    a = devices.load_device("robotiq-2f85")
+    assert devices.load_device("robotiq-2f85") is a  # kept: devices are immutable
+    # a file that changed (here: its kept stamp no longer matches) is read again
+    stamp, dev = devices._BUILTIN_LOADED["robotiq-2f85"]
+    devices._BUILTIN_LOADED["robotiq-2f85"] = ((stamp[0] - 1, stamp[1]), dev)
+    b = devices.load_device("robotiq-2f85")
+    assert b is not a and b == a
+    # a device file by path is read every time
+    copy = tmp_path / "mine.toml"
+    shutil.copy(devices.builtin_devices()["robotiq-2f85"], copy)
+    assert devices.load_device(copy) is not devices.load_device(copy)

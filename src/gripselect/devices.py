@@ -715,6 +715,14 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
         raise DeviceError(f"expected a built-in device name ({', '.join(builtins)}) or a device file, found an empty name")
     if spec_s in builtins:
         path = builtins[spec_s]
+        # a built-in is read once per process (while its file is unchanged): the plans of a
+        # catalog, and the vises a no_handover plan tries in its suggestions, ask for the
+        # same ones again and again, and a device is immutable
+        st = os.stat(path)
+        stamp = (st.st_mtime_ns, st.st_size)
+        hit = _BUILTIN_LOADED.get(spec_s)
+        if hit is not None and hit[0] == stamp:
+            return hit[1]
     else:
         path = Path(spec_s)
         if base is not None and not path.is_absolute():
@@ -729,10 +737,18 @@ def load_device(spec: str | Path, *, base: Path | None = None) -> Gripper | Vise
     kind = data.get("kind")
     source = str(path) if spec_s not in builtins else f"{spec_s} (built-in)"
     if kind == "gripper":
-        return _build(Gripper, _GRIPPER_FIELDS, data, source, str(path))
-    if kind == "vise":
-        return _build(Vise, _VISE_FIELDS, data, source, str(path))
-    raise DeviceError(f"{source}: field kind: expected 'gripper' or 'vise', found {kind!r}")
+        dev = _build(Gripper, _GRIPPER_FIELDS, data, source, str(path))
+    elif kind == "vise":
+        dev = _build(Vise, _VISE_FIELDS, data, source, str(path))
+    else:
+        raise DeviceError(f"{source}: field kind: expected 'gripper' or 'vise', found {kind!r}")
+    if spec_s in builtins:
+        _BUILTIN_LOADED[spec_s] = (stamp, dev)
+    return dev
+
+
+#: built-in devices loaded in this process: name → ((mtime_ns, size) of the file, device)
+_BUILTIN_LOADED: dict[str, tuple[tuple[int, int], "Gripper | Vise"]] = {}
 
 
 def load_gripper(spec: str | Path, *, base: Path | None = None) -> Gripper:
