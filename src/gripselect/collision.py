@@ -14,7 +14,8 @@ import numpy as np
 
 from .devices import Gripper, Vise
 
-__all__ = ["Box", "gripper_boxes", "approach_boxes", "closing_boxes", "vise_boxes", "Scene", "boxes_collide", "lowest_z"]
+__all__ = ["Box", "gripper_boxes", "approach_boxes", "closing_boxes", "vise_boxes", "Scene", "PreparedBoxes",
+           "boxes_collide", "lowest_z"]
 
 
 @dataclass(frozen=True)
@@ -143,10 +144,14 @@ class Scene:
         else:
             self._lo, self._hi = np.full(3, np.inf), np.full(3, -np.inf)
 
-    def hits(self, boxes: list[Box], frame2part: np.ndarray) -> list[str]:
-        """Names of the boxes (in a frame placed by ``frame2part``) that touch the part."""
+    def hits(self, boxes: "list[Box] | PreparedBoxes", frame2part: np.ndarray) -> list[str]:
+        """Names of the boxes (in a frame placed by ``frame2part``) that touch the part.
+        ``boxes``: a list, or the same boxes prepared once (:class:`PreparedBoxes`) when
+        they are placed many times (every pad position of a candidate)."""
         import fcl
 
+        if isinstance(boxes, PreparedBoxes):
+            return boxes.hits(self, frame2part)
         if not boxes:
             return []
         f2p = np.asarray(frame2part, dtype=float)
@@ -161,6 +166,40 @@ class Scene:
             result = fcl.CollisionResult()
             if fcl.collide(_fcl_box(b, frame2part), self._part, self._request, result):
                 out.append(b.name)
+        return out
+
+
+class PreparedBoxes:
+    """Boxes to be placed many times against a :class:`Scene`: their centres and sizes
+    as arrays and an fcl object each, made once and moved per query (what
+    :meth:`Scene.hits` gives for the list, the same tests on the same numbers)."""
+
+    def __init__(self, boxes: list[Box]):
+        import fcl
+
+        self.boxes = list(boxes)
+        self.centers = np.array([b.center for b in self.boxes], dtype=float)
+        self.sizes = np.array([b.size for b in self.boxes], dtype=float)
+        self._centers = [np.asarray(b.center) for b in self.boxes]
+        self._objects = [fcl.CollisionObject(fcl.Box(*[float(x) for x in b.size]), fcl.Transform()) for b in self.boxes]
+
+    def hits(self, scene: Scene, frame2part: np.ndarray) -> list[str]:
+        import fcl
+
+        if not self.boxes:
+            return []
+        f2p = np.asarray(frame2part, dtype=float)
+        r, t = f2p[:3, :3], f2p[:3, 3]
+        centers = self.centers @ r.T + t
+        half = self.sizes @ np.abs(r).T / 2
+        near = np.all(centers - half <= scene._hi, axis=1) & np.all(centers + half >= scene._lo, axis=1)
+        out = []
+        for k in np.flatnonzero(near):
+            obj = self._objects[k]
+            # (the box's own frame, as _fcl_box places it)
+            obj.setTransform(fcl.Transform(r, r @ self._centers[k] + f2p[:3, 3]))
+            if fcl.collide(obj, scene._part, scene._request, fcl.CollisionResult()):
+                out.append(self.boxes[k].name)
         return out
 
 

@@ -33,7 +33,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .collision import Box, Scene, approach_boxes, closing_boxes, gripper_boxes, lowest_z, vise_boxes
+from .collision import Box, PreparedBoxes, Scene, approach_boxes, closing_boxes, gripper_boxes, lowest_z, vise_boxes
 from .devices import Gripper, Vise
 from .extract import Candidate, _polygonal
 from .geometry import compose, frame, invert, pose_dict, readonly, transform_points
@@ -351,6 +351,7 @@ def grasp_poses(
             phi0 = math.atan2(-up[2], -up[0])
     half_w, half_h = gripper.pad_width / 2, gripper.pad_height / 2
     budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
+    device_boxes: list = []  # the gripper's boxes closed, along the approach and closing (PreparedBoxes)
 
     def approach(phi_deg: float) -> tuple[PoseTrial | None, bool]:
         """Pose the gripper for one approach direction: a GraspPose appended to poses and
@@ -463,9 +464,11 @@ def grasp_poses(
             g2c[:3, 3] = [p[0], 0.0, p[1]]
             g2p = compose(c2p, g2c)
             if scene is not None and not access_failure and (full or not failures):
-                hit = scene.hits(gripper_boxes(gripper, width + 2 * gap), g2p)
-                hit += scene.hits(approach_boxes(gripper, pre_opening, gripper.approach), g2p)
-                hit += scene.hits(closing_boxes(gripper, pre_opening, width + 2 * gap), g2p)
+                if not device_boxes:  # the same boxes at every pad position: prepared once
+                    device_boxes.extend(PreparedBoxes(b) for b in (
+                        gripper_boxes(gripper, width + 2 * gap), approach_boxes(gripper, pre_opening, gripper.approach),
+                        closing_boxes(gripper, pre_opening, width + 2 * gap)))
+                hit = [name for boxes in device_boxes for name in scene.hits(boxes, g2p)]
                 if hit:
                     names = sorted({h.replace("-approach", " (approach)").replace("-closing", " (closing)") for h in hit})
                     failures.append(("collision_part", "hits the part: " + ", ".join(names)))
