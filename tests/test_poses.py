@@ -504,3 +504,41 @@ def test_above_floors_empty_agrees_with_shapely():
         elif region.area > 1e-3:
             seen["kept"] += 1
     assert seen["empty"] > 50 and seen["kept"] > 50
+
+
+def test_the_two_stage_cover_chooses_the_pad_the_full_cover_chooses(monkeypatch):
+    # the overhanging pad's search measures the second face only where the first leaves a
+    # point in the running: on random pairs of faces, approaches and floors it must pick
+    # the same pad centre as measuring both faces everywhere
+    import shapely
+
+    from gripselect import poses
+
+    rng = np.random.default_rng(8)
+    chosen = 0
+    for _ in range(120):
+        def face():
+            x0, z0 = rng.uniform(-20, 5, 2)
+            f = shapely.box(x0, z0, x0 + rng.uniform(3, 30), z0 + rng.uniform(3, 30))
+            if rng.random() < 0.5:  # a notch or a hole
+                hx, hz = rng.uniform(-10, 10, 2)
+                f = f.difference(shapely.box(hx, hz, hx + rng.uniform(2, 8), hz + rng.uniform(2, 8)))
+            return f
+        a, b = face(), face()
+        if a.is_empty or b.is_empty:
+            continue
+        phi = rng.uniform(0, 2 * math.pi)
+        z2, x2 = np.array([math.cos(phi), math.sin(phi)]), np.array([math.sin(phi), -math.cos(phi)])
+        lo_u, lo_v = rng.uniform(-25, 0, 2)
+        box_uv = (lo_u, lo_u + rng.uniform(10, 40), lo_v, lo_v + rng.uniform(10, 40))
+        lines = [(rng.normal(size=2), float(rng.uniform(-20, 5)))] if rng.random() < 0.6 else []
+        target = rng.uniform(-10, 10, 2)
+        got = poses._best_overhang(box_uv, a, b, target, x2, z2, GRIPPER, lines)
+        monkeypatch.setattr(poses, "COVER_TWO_STAGE", False)
+        want = poses._best_overhang(box_uv, a, b, target, x2, z2, GRIPPER, lines)
+        monkeypatch.setattr(poses, "COVER_TWO_STAGE", True)
+        assert (got is None) == (want is None)
+        if got is not None:
+            assert np.array_equal(got, want)
+            chosen += 1
+    assert chosen > 40

@@ -1014,7 +1014,17 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
         ca = cover_one(region_a, strips[0], pts)
         if region_b is region_a:
             return ca
-        return np.minimum(ca, cover_one(region_b, strips[1], pts))
+        if strips[1] is not None or len(pts) < 2 or not COVER_TWO_STAGE:
+            return np.minimum(ca, cover_one(region_b, strips[1], pts))
+        # the cover is min(a, b): b is needed only where a is not already below what the
+        # point of most a achieves (rounded as best_of ranks); elsewhere a stands in, an
+        # overestimate that still ranks below that point, so the choice is the same
+        j = int(np.argmax(ca))
+        floor = np.round(min(ca[j], cover_one(region_b, None, pts[j:j + 1])[0]), 6)
+        need = np.round(ca, 6) >= floor
+        out = ca.copy()
+        out[need] = np.minimum(ca[need], cover_one(region_b, None, pts[need]))
+        return out
 
     def best_of(pts):
         pts = snap(pts)
@@ -1039,6 +1049,10 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
         return fine
     return best
 
+
+#: the pad search measures the second face's cover only where the first's leaves a point
+#: in the running (see _best_overhang); False measures both everywhere (the same choice)
+COVER_TWO_STAGE = True
 
 #: the margin (mm, in the floors' units) by which _above_floors_empty widens the box and
 #: relaxes the floors, far above the 1e-6 the search accepts a point below a floor by
