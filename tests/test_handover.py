@@ -354,3 +354,42 @@ def test_patch_distance_below_stops_only_when_the_answer_is_known():
                 assert got == exact
                 seen["full"] += 1
     assert seen["full"] > 50 and seen["stopped"] > 0
+
+
+def test_cross_skips_only_lines_that_miss_the_boxes(monkeypatch):
+    # _cross answers "no" without an overlay when the planes' common line misses the grip
+    # polygons' box or every clamp polygon's box; on random pairs of planes it must
+    # answer what the overlays answer (CROSS_SLACK = inf turns the shortcut off)
+    import shapely
+    from scipy.spatial.transform import Rotation
+
+    from gripselect import handover
+
+    rng = np.random.default_rng(21)
+    seen = {True: 0, False: 0}
+    off = handover._off_line
+    skipped = []
+    monkeypatch.setattr(handover, "_off_line", lambda *a: skipped.append(off(*a)) or skipped[-1])
+    for _ in range(400):
+        g2c = np.eye(4)
+        g2c[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 30))).as_matrix()
+        g2c[:3, 3] = rng.uniform(-5, 5, 3)
+
+        def polys():
+            x0, z0 = rng.uniform(-15, 0, 2)
+            p = shapely.box(x0, z0, x0 + rng.uniform(5, 25), z0 + rng.uniform(5, 25))
+            if rng.random() < 0.3:
+                p = p.difference(p.centroid.buffer(1.0))
+            return [p]
+
+        gp, cp = polys(), polys()
+        gy, cy = rng.uniform(-5, 5), rng.uniform(-5, 5)
+        bounds = gp[0].bounds
+        got = handover._cross(gp, gy, cp, cy, g2c, bounds)
+        monkeypatch.setattr(handover, "CROSS_SLACK", math.inf)
+        want = handover._cross(gp, gy, cp, cy, g2c, bounds)
+        monkeypatch.setattr(handover, "CROSS_SLACK", 1e-9)
+        assert got == want
+        seen[want] += 1
+    assert seen[True] > 40 and seen[False] > 40
+    assert sum(skipped) > 40  # the shortcut answered many of the "no"s

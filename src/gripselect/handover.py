@@ -133,12 +133,27 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds) -> boo
         return False
     x0, z0, x1, z1 = bounds
     r = math.hypot(x1 - x0, z1 - z0) + 1.0
+    # a line that misses the grip polygons' box (by more than float noise) meets none
+    # of them: no overlay needed
+    slack = CROSS_SLACK * (r + abs(c))
+    if _off_line((a, b, c), ((x0, z0), (x1, z0), (x1, z1), (x0, z1)), slack):
+        return False
     mx, mz = (x0 + x1) / 2, (z0 + z1) / 2
     # the line a x + b z + c = 0, through the point nearest the box centre
     t = -(a * mx + b * mz + c) / (a * a + b * b)
     px, pz = mx + a * t, mz + b * t
     dx, dz = -b / math.hypot(a, b), a / math.hypot(a, b)
-    line = shapely.LineString([(px - r * dx, pz - r * dz), (px + r * dx, pz + r * dz)])
+    ends = ((px - r * dx, pz - r * dz), (px + r * dx, pz + r * dz))
+    # the same line in the clamp plane: the grip polygons' pieces on it move onto it, so
+    # if it misses every clamp polygon's box, no piece can meet one
+    (u0, w0), (u1, w1) = transform_points(g2c, np.array([[e[0], gy, e[1]] for e in ends]))[:, [0, 2]].tolist()
+    clamp_line = (w1 - w0, u0 - u1, u1 * w0 - u0 * w1)  # through (u0, w0) and (u1, w1)
+    scale = math.hypot(clamp_line[0], clamp_line[1])
+    if scale > 0 and all(_off_line(clamp_line, ((q[0], q[1]), (q[2], q[1]), (q[2], q[3]), (q[0], q[3])),
+                                   CROSS_SLACK * scale * (2 * r + abs(u0) + abs(w0)))
+                         for q in (cp.bounds for cp in cpolys)):
+        return False
+    line = shapely.LineString(ends)
     for gp in gpolys:
         seg = gp.intersection(line)
         if seg.is_empty:
@@ -152,6 +167,19 @@ def _cross(gpolys, gy: float, cpolys, cy: float, g2c: np.ndarray, bounds) -> boo
             if any(moved.intersects(cp) for cp in cpolys):
                 return True
     return False
+
+
+#: the relative margin by which _cross counts a line as missing a box (far above float
+#: noise: a line that grazes a box is left to the overlay)
+CROSS_SLACK = 1e-9
+
+
+def _off_line(line, corners, slack: float) -> bool:
+    """True if every corner lies on the same side of the line (a x + b z + c = 0) by
+    more than ``slack`` (in the line's units): the line misses their box."""
+    a, b, c = line
+    vals = [a * x + b * z + c for x, z in corners]
+    return min(vals) > slack or max(vals) < -slack
 
 
 def _gap(a, b) -> float:
