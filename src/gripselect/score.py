@@ -242,9 +242,8 @@ def contact_bound(cand: Candidate, gripper, regions) -> float:
     LINE_WIDTH) over the pad's shorter side, the shortest such chord."""
     import math
 
-    import shapely
-
     from .contacts import LINE_WIDTH
+    from .poses import contact_width
 
     pad_area = gripper.pad_width * gripper.pad_height
     diag = math.hypot(gripper.pad_width, gripper.pad_height)
@@ -258,14 +257,8 @@ def contact_bound(cand: Candidate, gripper, regions) -> float:
         if line:
             c_ub = min(c_ub, float(region.area) / (LINE_WIDTH * min(gripper.pad_width, gripper.pad_height)))
             continue
-        c_ub = min(c_ub, float(region.area) / pad_area)
-        rect = shapely.minimum_rotated_rectangle(region)
-        if rect.geom_type == "Polygon":
-            ring = np.asarray(rect.exterior.coords)[:4]
-            sides = np.linalg.norm(np.diff(np.vstack([ring, ring[:1]]), axis=0), axis=1)
-            c_ub = min(c_ub, float(sides.min()) * diag / pad_area)
-        else:  # a segment or a point: no area
-            c_ub = 0.0
+        # (the short side of its narrowest enclosing rectangle, as small_contact measures a patch)
+        c_ub = min(c_ub, float(region.area) / pad_area, contact_width(region, False) * diag / pad_area)
     return min(1.0, c_ub + BOUND_SLACK)
 
 
