@@ -144,6 +144,14 @@ class Scene:
         else:
             self._lo, self._hi = np.full(3, np.inf), np.full(3, -np.inf)
 
+    def _near(self, centers: np.ndarray, sizes: np.ndarray, f2p: np.ndarray) -> np.ndarray:
+        """Which boxes (centres and sizes (n, 3) in a frame placed by ``f2p``) have a
+        bounding box that meets the part's: the others cannot touch a triangle."""
+        r, t = f2p[:3, :3], f2p[:3, 3]
+        c = centers @ r.T + t
+        half = sizes @ np.abs(r).T / 2
+        return np.all(c - half <= self._hi, axis=1) & np.all(c + half >= self._lo, axis=1)
+
     def hits(self, boxes: "list[Box] | PreparedBoxes", frame2part: np.ndarray) -> list[str]:
         """Names of the boxes (in a frame placed by ``frame2part``) that touch the part.
         ``boxes``: a list, or the same boxes prepared once (:class:`PreparedBoxes`) when
@@ -155,10 +163,8 @@ class Scene:
         if not boxes:
             return []
         f2p = np.asarray(frame2part, dtype=float)
-        r, t = f2p[:3, :3], f2p[:3, 3]
-        centers = np.array([b.center for b in boxes], dtype=float) @ r.T + t
-        half = np.array([b.size for b in boxes], dtype=float) @ np.abs(r).T / 2
-        near = np.all(centers - half <= self._hi, axis=1) & np.all(centers + half >= self._lo, axis=1)
+        near = self._near(np.array([b.center for b in boxes], dtype=float), np.array([b.size for b in boxes], dtype=float),
+                          f2p)
         out = []
         for b, ok in zip(boxes, near):
             if not ok:
@@ -189,12 +195,9 @@ class PreparedBoxes:
         if not self.boxes:
             return []
         f2p = np.asarray(frame2part, dtype=float)
-        r, t = f2p[:3, :3], f2p[:3, 3]
-        centers = self.centers @ r.T + t
-        half = self.sizes @ np.abs(r).T / 2
-        near = np.all(centers - half <= scene._hi, axis=1) & np.all(centers + half >= scene._lo, axis=1)
+        r = f2p[:3, :3]
         out = []
-        for k in np.flatnonzero(near):
+        for k in np.flatnonzero(scene._near(self.centers, self.sizes, f2p)):
             obj = self._objects[k]
             # (the box's own frame, as _fcl_box places it)
             obj.setTransform(fcl.Transform(r, r @ self._centers[k] + f2p[:3, 3]))
