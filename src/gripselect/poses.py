@@ -1064,7 +1064,9 @@ def _above_floors_empty(box_uv, x2: np.ndarray, z2: np.ndarray, lines, margin: f
     then along z2) satisfies every floor line (n·p ≥ offset), even with the box widened
     and the lines relaxed by ``margin``: the box clipped by each line in turn (a convex
     polygon cut by a half-plane).  A True answer is exact for :func:`_best_overhang`,
-    whose candidates all lie in the box and above the lines within 1e-6."""
+    whose candidates all lie in the box and above the lines within 1e-6.  (The same
+    as overlaying the box with :func:`_halfplane`'s polygons, on four to six points
+    without shapely's objects: it runs before every overhanging pad's search.)"""
     lo_u, hi_u, lo_v, hi_v = box_uv
     corners = ((lo_u - margin, lo_v - margin), (hi_u + margin, lo_v - margin), (hi_u + margin, hi_v + margin),
                (lo_u - margin, hi_v + margin))
