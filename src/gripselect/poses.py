@@ -43,7 +43,7 @@ from .world import Placement
 
 __all__ = ["GraspOptions", "GraspPose", "ClampPose", "PoseTrial", "Load", "grasp_poses", "clamp_poses", "pad_polygon",
            "faces_without_room", "pose_quality", "clamp_quality", "QUALITY_WEIGHTS", "CLAMP_WEIGHTS", "Floor",
-           "contact_width", "pad_force"]
+           "contact_width", "pad_force", "pad_regions"]
 
 
 @dataclass(frozen=True)
@@ -317,8 +317,7 @@ def grasp_poses(
     access = _access_field(part, cand, gripper, ray, tolerances, fields)
     # each contact face with the faces coplanar with it, facing the same way (a hub
     # split by a groove, a face broken by a slot): a pad across them touches them all
-    region_a, region_b, joined, regions_by_face = _joined_regions(part, cand, tolerances,
-                                                                  reach=math.hypot(gripper.pad_width, gripper.pad_height))
+    region_a, region_b, joined, regions_by_face = pad_regions(part, cand, gripper, tolerances)
     width = cand.width
     pre_opening = min(gripper.max_opening, width + 2 * options.approach_clearance)
     gap = options.contact_gap
@@ -604,6 +603,14 @@ def _around(p: np.ndarray, x2: np.ndarray, z2: np.ndarray, gripper: Gripper, lin
         if all(float(n @ q) >= off - 1e-6 for n, off in lines):
             yield q, {"deeper_mm": round(d, 6) if key == "deeper_mm" else 0.0,
                       "sideways_mm": round(d, 6) if key == "sideways_mm" else 0.0}
+
+
+def pad_regions(part: Part, cand: Candidate, gripper: Gripper, tol: Tolerances = DEFAULT_TOLERANCES):
+    """The regions a pad of this gripper touches on the candidate's faces: each face
+    joined with the coplanar faces within the pad's diagonal (:func:`_joined_regions`,
+    kept on the part).  What the posing uses, and so what the scores' upper bounds must
+    count (:func:`gripselect.score.grip_bound`)."""
+    return _joined_regions(part, cand, tol, reach=math.hypot(gripper.pad_width, gripper.pad_height))
 
 
 def _joined_regions(part: Part, cand: Candidate, tol: Tolerances, reach: float = math.inf):

@@ -177,8 +177,9 @@ def grip_bound(part: Part, cand: Candidate, gripper, load, scoring: str, *, plac
     c_ub = contact_bound(cand, gripper, regions)
     h_ub = 1.0
     c2p = np.asarray(cand.contact2part)
+    touchable = all(r is not None and not r.is_empty for r in regions)
     cl_ub = 1.0
-    if placement is not None and all(r is not None and not r.is_empty for r in regions):
+    if placement is not None and touchable:
         from .poses import GraspOptions
 
         gap = (options or GraspOptions()).contact_gap
@@ -198,7 +199,7 @@ def grip_bound(part: Part, cand: Candidate, gripper, load, scoring: str, *, plac
 
     at = Point(float(com[0]), float(com[2]))
     joined = any(r is not f for r, f in zip(regions, cand.face_regions))
-    if joined and all(r is not None and not r.is_empty for r in regions):
+    if joined and touchable:
         # joined with coplanar faces: the pads' common part may lie beyond the two faces'
         # overlap, but a pad touches both regions
         d_plane = max(float(r.distance(at)) for r in regions)
@@ -216,20 +217,15 @@ BOUND_SLACK = 1e-6
 
 
 def _pad_regions(part: Part, cand: Candidate, gripper, tolerances) -> tuple:
-    """The two regions a pad of this candidate can touch, as the posing sees them: each
-    contact face joined with the coplanar faces facing the same way within the pad's
-    diagonal (:func:`gripselect.poses._joined_regions`, kept on the part, so the posing
-    that follows reuses them)."""
-    import math
-
-    from .poses import _joined_regions
+    """The two regions a pad of this candidate can touch, as the posing sees them
+    (:func:`gripselect.poses.pad_regions`, kept on the part, so the posing that follows
+    reuses them)."""
+    from .poses import pad_regions
     from .tolerances import DEFAULT_TOLERANCES
 
     if cand.face_regions[0] is None:
         return cand.face_regions
-    a, b, _, _ = _joined_regions(part, cand, tolerances or DEFAULT_TOLERANCES,
-                                 reach=math.hypot(gripper.pad_width, gripper.pad_height))
-    return a, b
+    return pad_regions(part, cand, gripper, tolerances or DEFAULT_TOLERANCES)[:2]
 
 
 def contact_bound(cand: Candidate, gripper, regions) -> float:
@@ -274,7 +270,7 @@ def _highest_touch(cand: Candidate, c2w: np.ndarray, regions, gap: float) -> flo
     rz = c2w[2]
     tops = []
     for region, y in zip(regions, (half, -half)):
-        pts = shapely.get_coordinates(region.convex_hull)
+        pts = shapely.get_coordinates(region)
         if len(pts) == 0:
             return float("inf")
         tops.append(float((pts[:, 0] * rz[0] + pts[:, 1] * rz[2]).max()) + rz[1] * y + rz[3])
