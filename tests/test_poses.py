@@ -542,3 +542,120 @@ def test_the_two_stage_cover_chooses_the_pad_the_full_cover_chooses(monkeypatch)
             assert np.array_equal(got, want)
             chosen += 1
     assert chosen > 40
+
+
+def _random_face(rng):
+    import shapely
+
+    x0, z0 = rng.uniform(-20, 5, 2)
+    f = shapely.box(x0, z0, x0 + rng.uniform(3, 40), z0 + rng.uniform(3, 40))
+    if rng.random() < 0.5:  # a notch or a hole
+        hx, hz = rng.uniform(-10, 10, 2)
+        f = f.difference(shapely.box(hx, hz, hx + rng.uniform(2, 8), hz + rng.uniform(2, 8)))
+    return f
+
+
+def _direction(phi):
+    return np.array([math.sin(phi), -math.cos(phi)]), np.array([math.cos(phi), math.sin(phi)])  # x2, z2
+
+
+def test_the_pad_searches_of_many_directions_are_those_of_each_alone():
+    # issue 14.1: the overhanging pads of all a candidate's approach directions are searched
+    # as one array; each direction must get exactly what it gets searched alone, whatever
+    # else is in the batch (floors that empty some directions, line contacts on strips)
+    import shapely
+
+    from gripselect import poses
+
+    rng = np.random.default_rng(21)
+    found = empty = 0
+    for case in range(40):
+        a = _random_face(rng)
+        b = a if rng.random() < 0.25 else _random_face(rng)
+        exact = False
+        if case % 5 == 0:  # a line contact: a strip of thin rectangles along contact x
+            z = float(rng.uniform(-5, 5))
+            a = shapely.union_all([shapely.box(x, z, x + rng.uniform(2, 9), z + 0.5) for x in (-12.0, 0.0)])
+            exact = (True, False)
+        if a.is_empty or b.is_empty:
+            continue
+        n_lines = int(rng.integers(0, 3))
+        target = rng.uniform(-10, 10, 2)
+        searches = []
+        for k in range(int(rng.integers(2, 25))):
+            x2, z2 = _direction(k * 2 * math.pi / 24 + rng.uniform(0, 0.1))
+            lo_u, lo_v = rng.uniform(-25, 0, 2)
+            box_uv = (lo_u, lo_u + rng.uniform(10, 40), lo_v, lo_v + rng.uniform(10, 40))
+            searches.append((box_uv, x2, z2, [(rng.normal(size=2), float(rng.uniform(-20, 8))) for _ in range(n_lines)]))
+        together = poses._best_overhangs(searches, a, b, target, GRIPPER, exact)
+        assert len(together) == len(searches)
+        for (box_uv, x2, z2, lines), got in zip(searches, together):
+            alone = poses._best_overhangs([(box_uv, x2, z2, lines)], a, b, target, GRIPPER, exact)[0]
+            assert (got is None) == (alone is None)
+            if got is None:
+                empty += 1
+            else:
+                assert np.array_equal(got, alone)
+                found += 1
+    assert found > 200 and empty > 20
+
+
+def test_the_pads_of_many_directions_are_placed_as_each_alone():
+    # the three ways a pad is placed (at the point nearest the centre of mass, in the
+    # eroded overlap, overhanging) on many directions at once, against each alone
+    from gripselect import poses
+
+    rng = np.random.default_rng(5)
+    ways = set()
+    for _ in range(30):
+        a, b = _random_face(rng), _random_face(rng)
+        overlap = a.intersection(b)
+        if overlap.is_empty or overlap.area <= 0:
+            continue
+        pts = poses._boundary_points(overlap)
+        target = np.asarray(overlap.centroid.coords[0]) + rng.normal(size=2) * 3
+        directions = []
+        for k in range(24):
+            x2, z2 = _direction(k * math.pi / 12)
+            lines = [(rng.normal(size=2), float(rng.uniform(-30, 5)))]
+            directions.append((x2, z2, lines, lambda lines=lines: poses._halfplane(lines[0][0], lines[0][1], 500.0)))
+        together = poses._place_pads(overlap, pts, a, b, target, directions, GRIPPER, slack=1e-4)
+        for d, got in zip(directions, together):
+            alone = poses._place_pads(overlap, pts, a, b, target, [d], GRIPPER, slack=1e-4)[0]
+            assert (got is None) == (alone is None)
+            if got is not None:
+                assert np.array_equal(got, alone)
+                ways.add("nearest" if np.array_equal(got, poses._nearest(overlap, target)) else "other")
+    assert ways == {"nearest", "other"}
+
+
+def test_a_pad_that_fits_the_overlap_is_placed_wholly_on_it_nearest_the_centre_of_mass():
+    # an L-shaped face, the centre of mass off it at the inner corner: the nearest point of
+    # the face does not leave room for the pad there, so every direction's pad moves onto
+    # the face (the eroded overlap's nearest point), wholly on it, and the pads of the
+    # directions square to the L sit where the known erosion puts them
+    import shapely
+
+    from gripselect import poses
+
+    w, h = GRIPPER.pad_width, GRIPPER.pad_height
+    size = 4 * max(w, h)  # arms twice the pad's larger side wide: it fits them at any angle
+    face = shapely.box(0, 0, size, size).difference(shapely.box(size / 2, size / 2, size, size))
+    pts = poses._boundary_points(face)
+    target = np.array([size / 2 + 5.0, size / 2 + 8.0])
+    directions = []
+    for k in range(8):
+        x2, z2 = _direction(k * math.pi / 4)
+        directions.append((x2, z2, [], lambda: None))
+    got = poses._place_pads(face, pts, face, face, target, directions, GRIPPER, slack=1e-4)
+    for (x2, z2, _, _), p in zip(directions, got):
+        assert p is not None
+        pad = poses.pad_polygon(p, x2, z2, w, h)
+        assert face.buffer(1e-6).covers(pad)
+        assert np.linalg.norm(p - target) > 5.0
+    # approach 0 (z2 = +x): the pad is h along x and w along z; in the arm along x (0…size,
+    # 0…size/2) its nearest centre to the target is (size/2 + 5, size/2 - w/2), in the arm
+    # along z (size/2 - h/2, size/2 + 8): the nearer of the two
+    want = min([np.array([size / 2 + 5.0, size / 2 - w / 2]), np.array([size / 2 - h / 2, size / 2 + 8.0])],
+               key=lambda q: float(np.linalg.norm(q - target)))
+    assert np.allclose(got[0], want, atol=1e-6)

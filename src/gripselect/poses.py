@@ -352,10 +352,10 @@ def grasp_poses(
     budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
     device_boxes: list = []  # the gripper's boxes closed, along the approach and closing (PreparedBoxes)
 
-    def approach(phi_deg: float) -> tuple[PoseTrial | None, bool]:
-        """Pose the gripper for one approach direction: a GraspPose appended to poses and
-        (its PoseTrial, whether it was a near miss: its pad found a place and failed only
-        by a collision); the trial is None for a direction from below the table."""
+    def direction(phi_deg: float):
+        """One approach direction's frame and floors, or None for a direction from below
+        the table: (angle, label, x2, z2, rot, approach_world, constraints, lines_c,
+        halfplane)."""
         phi = phi0 + math.radians(phi_deg)
         z2 = np.array([math.cos(phi), math.sin(phi)])  # approach direction in (x, z)
         x2 = np.array([math.sin(phi), -math.cos(phi)])  # gripper x in (x, z)
@@ -366,7 +366,7 @@ def grasp_poses(
         if c2w is not None:
             approach_world = c2w[:3, :3] @ rot[:, 2]
             if approach_world[2] > math.sin(math.radians(tolerances.angular_deg)):
-                return None, False  # comes from below the table
+                return None  # comes from below the table
         # table (and other floors): the lowest gripper point is linear in the pad centre p,
         # so each floor is a half-plane of pad centres
         g2c0 = np.eye(4)
@@ -388,8 +388,28 @@ def grasp_poses(
                 out = hp if out is None else out.intersection(hp)
             return out
 
-        p = _place_pad(coarse_overlap, overlap_pts, coarse_a, coarse_b, target, x2, z2, gripper, lines_c, halfplane,
-                       exact=tuple(lines), slack=tolerances.linear_mm)
+        return phi_deg, label, x2, z2, rot, approach_world, constraints, lines_c, halfplane
+
+    def approaches(angles):
+        """(angle, PoseTrial, near miss) for each approach angle in turn (see approach):
+        the pads of all the directions placed together (:func:`_place_pads`)."""
+        dirs = [direction(a) for a in angles]
+        live = [d for d in dirs if d is not None]
+        placed = iter(_place_pads(coarse_overlap, overlap_pts, coarse_a, coarse_b, target,
+                                  [(d[2], d[3], d[7], d[8]) for d in live], gripper, exact=tuple(lines),
+                                  slack=tolerances.linear_mm))
+        for a, d in zip(angles, dirs):
+            if d is None:
+                yield a, None, False
+            else:
+                yield (a, *approach(d, next(placed)))
+
+    def approach(d, p) -> tuple[PoseTrial, bool]:
+        """Pose the gripper for one approach direction (``d`` from :func:`direction`) with
+        its pad placed at p (None: no place): a GraspPose appended to poses and (its
+        PoseTrial, whether it was a near miss: its pad found a place and failed only by
+        a collision)."""
+        phi_deg, label, x2, z2, rot, approach_world, constraints, lines_c, _ = d
         if p is None:
             # (no direction near this one is likely to do better: not a near miss)
             where = " and ".join(fl.name for fl, _, _ in constraints) or "table"
@@ -542,12 +562,11 @@ def grasp_poses(
         coarse_trials, near_misses, budget[0] = resume["resume"]
         trials.extend(coarse_trials)
     else:
-        for k in range(n_dirs):
-            trial, near = approach(k * 360.0 / n_dirs)
+        for phi_deg, trial, near in approaches([k * 360.0 / n_dirs for k in range(n_dirs)]):
             if trial is not None:
                 trials.append(trial)
                 if near:
-                    near_misses.append(k * 360.0 / n_dirs)
+                    near_misses.append(phi_deg)
     # a feasible window narrower than the step can fall between two directions that
     # both collide: with none feasible, try the directions REFINE_STEP_DEG apart
     # around each whose pad found a place but failed only by a collision
@@ -558,8 +577,7 @@ def grasp_poses(
         fine = max(1, int(math.ceil(step / REFINE_STEP_DEG)))
         extra = sorted({round((phi + s * step / fine) % 360.0, 6) for phi in near_misses
                         for s in range(-(fine - 1), fine) if s} - tried)
-        for phi_deg in extra:
-            trial, _ = approach(phi_deg)
+        for _, trial, _ in approaches(extra):
             if trial is not None:
                 trials.append(trial)
     if report is not None:
@@ -907,17 +925,23 @@ def pad_force(gripper: Gripper, patches, lines=(False, False)) -> float:
     return float(min(gripper.grip_force, cap))
 
 
-def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper: Gripper, lines, halfplane, exact=False,
-               slack: float = 0.0):
-    """The pad centre (contact x, z) for one approach, or None if no position touches
-    the faces above the table.
+def _place_pads(overlap, overlap_pts, region_a, region_b, target, directions, gripper: Gripper, exact=False,
+                slack: float = 0.0) -> list:
+    """The pad centre (contact x, z) for each of several approach directions of one
+    candidate, or None where no position touches the faces above the table.
+    ``directions``: per direction (x2, z2, lines, halfplane): the pad's axes, its floor
+    constraints (n, offset: n·p ≥ offset) and a thunk giving their half-planes' polygon.
 
     1. If the overlap is at least pad-sized along both pad axes, try the point of the
        overlap nearest the target (the centre of mass): if the pad fits there, wholly
        on the overlap and above the table, take it.
     2. Else, still if pad-sized, the exact set of full-contact positions (the overlap
        eroded by the pad, cut by the table half-plane): its point nearest the target.
-    3. Else the pad overhangs: the best covering position (see _best_overhang).
+    3. Else the pad overhangs: the best covering position (see _best_overhangs).
+
+    The point nearest the target is found once for all directions, the pads of step 1
+    are tested in one call, and the overhanging pads of every direction are searched
+    together (:func:`_best_overhangs`); each direction gets what it would alone.
 
     ``slack`` (mm, the linear tolerance): an overlap as wide as the pad within ``slack``
     (round design numbers: a 20 mm pad on a 20 mm face) goes to step 3 when the pad
@@ -925,63 +949,119 @@ def _place_pad(overlap, overlap_pts, region_a, region_b, target, x2, z2, gripper
     that float noise makes empty in one frame and not in another, and the result must
     not depend on the part's frame.
     """
-    pu, pv = overlap_pts @ x2, overlap_pts @ z2
-    span_u, span_v = float(np.ptp(pu)), float(np.ptp(pv))
-    fits = (span_u >= gripper.pad_width - 1e-9) and (span_v >= gripper.pad_height - 1e-9)
-    if fits:
+    import shapely
+
+    out: list = [None] * len(directions)
+    spans = []
+    for x2, z2, _, _ in directions:
+        pu, pv = overlap_pts @ x2, overlap_pts @ z2
+        spans.append((pu, pv, float(np.ptp(pu)), float(np.ptp(pv))))
+    fits = [span_u >= gripper.pad_width - 1e-9 and span_v >= gripper.pad_height - 1e-9 for _, _, span_u, span_v in spans]
+    placed = [False] * len(directions)
+    if any(fits):
         q = _nearest(overlap, target)
-        if _satisfies(q, lines) and overlap.contains(pad_polygon(q, x2, z2, gripper.pad_width, gripper.pad_height)):
-            return q
-    if fits and span_u >= gripper.pad_width + slack and span_v >= gripper.pad_height + slack:
-        kernel = np.array([x2 * s1 * gripper.pad_width / 2 + z2 * s2 * gripper.pad_height / 2
-                           for s1, s2 in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-        full = erode(overlap, kernel)
-        hp = halfplane() if callable(halfplane) else halfplane
-        if hp is not None and not full.is_empty:
-            full = full.intersection(hp)
-        if not full.is_empty:
-            return _nearest(full, target)
-    # the positions where the pad can touch the overlap lie in this box (pad axes)
-    lo_u, hi_u = float(pu.min()) - gripper.pad_width / 2, float(pu.max()) + gripper.pad_width / 2
-    lo_v, hi_v = float(pv.min()) - gripper.pad_height / 2, float(pv.max()) + gripper.pad_height / 2
-    return _best_overhang((lo_u, hi_u, lo_v, hi_v), region_a, region_b, target, x2, z2, gripper, lines, exact)
+        tried = [k for k, (ok, (_, _, lines, _)) in enumerate(zip(fits, directions)) if ok and _satisfies(q, lines)]
+        if tried:
+            pads = [pad_polygon(q, directions[k][0], directions[k][1], gripper.pad_width, gripper.pad_height) for k in tried]
+            for k, inside in zip(tried, shapely.contains(overlap, pads)):
+                if inside:
+                    out[k], placed[k] = q.copy(), True
+    overhang = []
+    for k, ((x2, z2, lines, halfplane), (pu, pv, span_u, span_v)) in enumerate(zip(directions, spans)):
+        if placed[k]:
+            continue
+        if fits[k] and span_u >= gripper.pad_width + slack and span_v >= gripper.pad_height + slack:
+            kernel = np.array([x2 * s1 * gripper.pad_width / 2 + z2 * s2 * gripper.pad_height / 2
+                               for s1, s2 in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+            full = erode(overlap, kernel)
+            hp = halfplane() if callable(halfplane) else halfplane
+            if hp is not None and not full.is_empty:
+                full = full.intersection(hp)
+            if not full.is_empty:
+                out[k] = _nearest(full, target)
+                continue
+        # the positions where the pad can touch the overlap lie in this box (pad axes)
+        lo_u, hi_u = float(pu.min()) - gripper.pad_width / 2, float(pu.max()) + gripper.pad_width / 2
+        lo_v, hi_v = float(pv.min()) - gripper.pad_height / 2, float(pv.max()) + gripper.pad_height / 2
+        overhang.append((k, ((lo_u, hi_u, lo_v, hi_v), x2, z2, lines)))
+    if overhang:
+        found = _best_overhangs([search for _, search in overhang], region_a, region_b, target, gripper, exact)
+        for (k, _), point in zip(overhang, found):
+            out[k] = point
+    return out
 
 
 def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper, lines, exact: bool = False) -> np.ndarray | None:
     """Where the pad, overhanging, covers the most of both faces (ties: nearest target);
-    None if no position above the table touches both.
+    None if no position above the table touches both: :func:`_best_overhangs` for one
+    approach direction."""
+    return _best_overhangs([(box_uv, x2, z2, lines)], region_a, region_b, target, gripper, exact)[0]
 
-    ``box_uv`` bounds the pad centres that can touch the overlap, in pad axes (along
-    x2, along z2); ``lines`` are the floor constraints (n, offset): n·p ≥ offset.
-    A coarse 7 × 7 grid, each point pushed onto the floor lines if below them (where the
-    best overhang usually is), then a 5 × 5 refinement around the best point.
+
+def _best_overhangs(searches, region_a, region_b, target, gripper: Gripper, exact=False) -> list:
+    """For each of several approach directions of one candidate, where the pad,
+    overhanging, covers the most of both faces (ties: nearest target); None where no
+    position above the table touches both.  All directions are searched together, as
+    arrays: every array step and every point test runs once for all of them, and each
+    direction's answer is the one it would get alone.
+
+    ``searches``: per direction (box_uv, x2, z2, lines): ``box_uv`` bounds the pad
+    centres that can touch the overlap, in pad axes (low and high along x2, then along
+    z2); ``lines`` are the floor constraints (n, offset): n·p ≥ offset.
+    Per direction, a coarse 7 × 7 grid and the target, each point pushed onto the floor
+    lines if below them (where the best overhang usually is), then a 5 × 5 refinement
+    around the best point.  Points are kept flat, each with the index of its direction
+    (``seg``), since the floors leave each direction a different number of them.
     """
     import shapely
 
-    lo_u, hi_u, lo_v, hi_v = box_uv
-    if lines and _above_floors_empty(box_uv, x2, z2, lines):
-        # no pad centre that can touch the faces is above every floor (a part below the
-        # jaw tops at the hand-over): the search below would find none either
-        return None
-    a = x2[None, :] * gripper.pad_width / 2
-    b = z2[None, :] * gripper.pad_height / 2
+    out: list = [None] * len(searches)
+    # no pad centre that can touch the faces is above every floor (a part below the jaw
+    # tops at the hand-over): the search below would find none either
+    live = [k for k, (box_uv, x2, z2, lines) in enumerate(searches)
+            if not (lines and _above_floors_empty(box_uv, x2, z2, lines))]
+    if not live:
+        return out
+    target = np.asarray(target, dtype=float)
+    boxes = np.array([searches[k][0] for k in live], dtype=float)  # (d, 4): lo_u, hi_u, lo_v, hi_v
+    x2s = np.array([searches[k][1] for k in live], dtype=float)  # (d, 2)
+    z2s = np.array([searches[k][2] for k in live], dtype=float)
+    n_lines = len(searches[live[0]][3])
+    if any(len(searches[k][3]) != n_lines for k in live):
+        raise ValueError("every direction of one search has the same floors")
+    # the floors as arrays: normals (d, L, 2) and offsets (d, L)
+    normals = np.array([[np.asarray(n, dtype=float) for n, _ in searches[k][3]] for k in live]).reshape(len(live), n_lines, 2)
+    offsets = np.array([[float(off) for _, off in searches[k][3]] for k in live]).reshape(len(live), n_lines)
+    half = np.array([gripper.pad_width / 2, gripper.pad_height / 2])
 
-    def snap(pts):
+    def dot(pts, seg, vecs):
+        # pts · vecs[seg], as each direction alone computes it (a matrix product per
+        # direction, whose rounding an element-wise product would not repeat): the
+        # points of a direction are contiguous, as every step keeps them in order
+        got = np.empty(len(pts))
+        ends = np.searchsorted(seg, np.arange(len(live) + 1))
+        for k in np.flatnonzero(ends[1:] > ends[:-1]):
+            got[ends[k]:ends[k + 1]] = pts[ends[k]:ends[k + 1]] @ vecs[k]
+        return got
+
+    # per floor: each direction's n / (n·n), None where the floor is parallel to the
+    # contact plane (it is not snapped to)
+    units = [np.array([normals[k, i] / nn if (nn := float(normals[k, i] @ normals[k, i])) >= 1e-18 else np.zeros(2)
+                       for k in range(len(live))]).reshape(len(live), 2) for i in range(n_lines)]
+
+    def snap(pts, seg):
         # push each point onto every floor's line it is below (twice round with two
         # floors), then keep those that satisfy all
-        for _ in range(2 if len(lines) > 1 else 1):
-            for n, off in lines:
-                nn = float(n @ n)
-                if nn < 1e-18:
-                    continue
-                gap = off - pts @ n
-                pts = pts + np.where(gap > 0, gap + 1e-9, 0.0)[:, None] * (n / nn)[None, :]
-        if len(lines) > 1:
+        for _ in range(2 if n_lines > 1 else 1):
+            for i in range(n_lines):
+                gap = offsets[seg, i] - dot(pts, seg, normals[:, i])
+                pts = pts + np.where(gap > 0, gap + 1e-9, 0.0)[:, None] * units[i][seg]
+        if n_lines > 1:
             ok = np.ones(len(pts), dtype=bool)
-            for n, off in lines:
-                ok &= pts @ n >= off - 1e-6
-            pts = pts[ok]
-        return pts
+            for i in range(n_lines):
+                ok &= dot(pts, seg, normals[:, i]) >= offsets[seg, i] - 1e-6
+            pts, seg = pts[ok], seg[ok]
+        return pts, seg
 
     # cover is estimated from a 12 × 12 grid of cell centres over each pad: point
     # tests on prepared geometry are ~100× cheaper than polygon overlays, and the
@@ -993,68 +1073,98 @@ def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper,
     # was turned); drawn in, a pad that fits a face exactly covers it wholly, and the
     # grid stays symmetric about the pad's axes (a mirrored feature poses mirrored)
     t = ((np.arange(n) + 0.5) / n - 0.5) * (1.0 - CELL_SHRINK)
-    su, sv = np.meshgrid(t * gripper.pad_width, t * gripper.pad_height)
-    offsets = su.ravel()[:, None] * x2[None, :] + sv.ravel()[:, None] * z2[None, :]  # (n², 2)
+    su, sv = np.tile(t * gripper.pad_width, n), np.repeat(t * gripper.pad_height, n)
+    cells = su[None, :, None] * x2s[:, None, :] + sv[None, :, None] * z2s[:, None, :]  # (d, n², 2)
     shapely.prepare(region_a)
     shapely.prepare(region_b)
     cell = gripper.pad_width * gripper.pad_height / (n * n)
+    sides = (bool(exact), bool(exact)) if isinstance(exact, bool) else tuple(bool(e) for e in exact)
+    strips = [_strip_intervals(r) if line else None for r, line in zip((region_a, region_b), sides)]
 
-    def cover_exact(pts):
-        rings = np.stack([pts - a - b, pts + a - b, pts + a + b, pts - a + b], axis=1)
-        pads = shapely.polygons(rings)
+    def cover_exact(pts, seg):
+        a, b = x2s[seg] * gripper.pad_width / 2, z2s[seg] * gripper.pad_height / 2
+        pads = shapely.polygons(np.stack([pts - a - b, pts + a - b, pts + a + b, pts - a + b], axis=1))
         ca = shapely.area(shapely.intersection(pads, region_a))
         cb = ca if region_b is region_a else shapely.area(shapely.intersection(pads, region_b))
         return np.minimum(ca, cb)
 
-    sides = (bool(exact), bool(exact)) if isinstance(exact, bool) else tuple(bool(e) for e in exact)
-    strips = [_strip_intervals(r) if line else None for r, line in zip((region_a, region_b), sides)]
-
-    def cover_one(region, strip, pts):
+    def cover_one(region, strip, pts, seg):
         if strip is not None:
-            return _strip_cover(strip, pts, x2, z2, gripper.pad_width / 2, gripper.pad_height / 2)
-        q = (pts[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+            got = np.empty(len(pts))
+            for k in np.unique(seg):
+                mine = seg == k
+                got[mine] = _strip_cover(strip, pts[mine], x2s[k], z2s[k], half[0], half[1])
+            return got
+        q = (pts[:, None, :] + cells[seg]).reshape(-1, 2)
         return shapely.contains_xy(region, q[:, 0], q[:, 1]).reshape(len(pts), -1).sum(axis=1) * cell
 
-    def cover(pts):
+    def cover(pts, seg):
         if any(s is None for s, line in zip(strips, sides) if line):
-            return cover_exact(pts)  # a line region that is not a strip of rectangles
-        ca = cover_one(region_a, strips[0], pts)
+            return cover_exact(pts, seg)  # a line region that is not a strip of rectangles
+        ca = cover_one(region_a, strips[0], pts, seg)
         if region_b is region_a:
             return ca
-        if strips[1] is not None or len(pts) < 2 or not COVER_TWO_STAGE:
-            return np.minimum(ca, cover_one(region_b, strips[1], pts))
+        if strips[1] is not None or not COVER_TWO_STAGE:
+            return np.minimum(ca, cover_one(region_b, strips[1], pts, seg))
         # the cover is min(a, b): b is needed only where a is not already below what the
         # point of most a achieves (rounded as best_of ranks); elsewhere a stands in, an
-        # overestimate that still ranks below that point, so the choice is the same
-        j = int(np.argmax(ca))
-        floor = np.round(min(ca[j], cover_one(region_b, None, pts[j:j + 1])[0]), 6)
-        need = np.round(ca, 6) >= floor
-        out = ca.copy()
-        out[need] = np.minimum(ca[need], cover_one(region_b, None, pts[need]))
-        return out
+        # overestimate that still ranks below that point, so the choice is the same.
+        # Per direction: its point of most a (the first, as argmax) and its floor
+        firsts = _segment_starts(seg)
+        order = np.lexsort((np.arange(len(ca)), -ca, seg))
+        top = order[firsts]  # each direction's first point of most a
+        floor = np.round(np.minimum(ca[top], cover_one(region_b, None, pts[top], seg[top])), 6)
+        need = np.round(ca, 6) >= floor[np.searchsorted(seg[top], seg)]
+        got = ca.copy()
+        got[need] = np.minimum(ca[need], cover_one(region_b, None, pts[need], seg[need]))
+        return got
 
-    def best_of(pts):
-        pts = snap(pts)
-        uu, vv = pts @ x2, pts @ z2
-        pts = pts[(uu >= lo_u - 1e-9) & (uu <= hi_u + 1e-9) & (vv >= lo_v - 1e-9) & (vv <= hi_v + 1e-9)]
+    def best_of(pts, seg):
+        """Per direction (of those with points left) its best point and its cover."""
+        pts, seg = snap(pts, seg)
+        uu, vv = dot(pts, seg, x2s), dot(pts, seg, z2s)
+        box = boxes[seg]
+        keep = (uu >= box[:, 0] - 1e-9) & (uu <= box[:, 1] + 1e-9) & (vv >= box[:, 2] - 1e-9) & (vv <= box[:, 3] + 1e-9)
+        pts, seg = pts[keep], seg[keep]
         if len(pts) == 0:
-            return None, -1.0
-        c = cover(pts)
+            return {}
+        c = cover(pts, seg)
         dist = np.linalg.norm(pts - target, axis=1)
-        k = np.lexsort((dist, -np.round(c, 6)))[0]
-        return pts[k], float(c[k])
+        order = np.lexsort((dist, -np.round(c, 6), seg))
+        first = order[_segment_starts(seg[order])]
+        return {int(seg[k]): (pts[k], float(c[k])) for k in first}
 
-    gu, gv = np.meshgrid(np.linspace(lo_u, hi_u, 7), np.linspace(lo_v, hi_v, 7))
-    grid = gu.ravel()[:, None] * x2[None, :] + gv.ravel()[:, None] * z2[None, :]
-    best, score = best_of(np.vstack([grid, np.asarray(target)[None]]))
-    if best is None or score <= 0:
-        return None
-    hu, hv = (hi_u - lo_u) / 6, (hi_v - lo_v) / 6
-    fu, fv = np.meshgrid(np.linspace(-hu, hu, 5), np.linspace(-hv, hv, 5))
-    fine, fine_score = best_of(best + fu.ravel()[:, None] * x2[None, :] + fv.ravel()[:, None] * z2[None, :])
-    if fine is not None and round(fine_score, 6) > round(score, 6):
-        return fine
-    return best
+    # the coarse grid: 7 × 7 over each direction's box (as meshgrid lays it out), and the target
+    lin_u = np.array([np.linspace(lo_u, hi_u, 7) for lo_u, hi_u, _, _ in boxes])  # (d, 7)
+    lin_v = np.array([np.linspace(lo_v, hi_v, 7) for _, _, lo_v, hi_v in boxes])
+    gu, gv = np.tile(lin_u, (1, 7)), np.repeat(lin_v, 7, axis=1)  # (d, 49)
+    grid = gu[:, :, None] * x2s[:, None, :] + gv[:, :, None] * z2s[:, None, :]
+    pts = np.concatenate([grid, np.broadcast_to(target, (len(live), 1, 2))], axis=1)  # (d, 50, 2)
+    seg = np.repeat(np.arange(len(live)), pts.shape[1])
+    coarse = {k: v for k, v in best_of(pts.reshape(-1, 2), seg).items() if v[1] > 0}
+    if not coarse:
+        return out
+    # the refinement: 5 × 5 around each direction's best point, a sixth of its box apart
+    alive = np.array(sorted(coarse))
+    hu, hv = (boxes[alive, 1] - boxes[alive, 0]) / 6, (boxes[alive, 3] - boxes[alive, 2]) / 6
+    fu = np.tile(np.array([np.linspace(-h, h, 5) for h in hu]), (1, 5))  # (a, 25)
+    fv = np.repeat(np.array([np.linspace(-h, h, 5) for h in hv]), 5, axis=1)
+    best = np.array([coarse[k][0] for k in alive])
+    fine_pts = best[:, None, :] + fu[:, :, None] * x2s[alive][:, None, :] + fv[:, :, None] * z2s[alive][:, None, :]
+    fine = best_of(fine_pts.reshape(-1, 2), np.repeat(alive, 25))
+    for k in alive:
+        point, score = coarse[k]
+        if k in fine and round(fine[k][1], 6) > round(score, 6):
+            point = fine[k][0]
+        out[live[k]] = point
+    return out
+
+
+def _segment_starts(seg: np.ndarray) -> np.ndarray:
+    """The index of the first element of each run of equal values in a sorted array."""
+    if len(seg) == 0:
+        return np.zeros(0, dtype=int)
+    return np.concatenate([[0], np.flatnonzero(seg[1:] != seg[:-1]) + 1])
 
 
 #: the pad search measures the second face's cover only where the first's leaves a point
