@@ -37,3 +37,27 @@ def test_prepared_boxes_hit_what_the_boxes_hit():
             misses += not want
     assert hits > 50 and misses > 50
     assert scene.hits(PreparedBoxes([]), np.eye(4)) == []
+
+
+def test_near_many_keeps_the_boxes_near_keeps_for_each_frame():
+    # the near test of many frames at once (every approach direction's first pad) against
+    # the test of each frame alone, and the hits found with its masks against the plain ones
+    part = parse_flat(prism([(0, 0), (50, 0), (50, 12), (14, 12), (14, 40), (0, 40)], 20, name="L"), units="mm")
+    g = load_gripper(DATA / "test-gripper.toml")
+    scene = Scene(part)
+    prep = PreparedBoxes(gripper_boxes(g, 30.0))
+    rng = np.random.default_rng(9)
+    frames = []
+    for _ in range(400):
+        f = np.eye(4)
+        f[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 30))).as_matrix()
+        f[:3, 3] = rng.uniform([-80, -80, -80], [130, 120, 100])
+        frames.append(f)
+    masks = scene.near_many(prep.centers, prep.sizes, np.array(frames))
+    assert masks.shape == (400, len(prep.boxes))
+    kept = 0
+    for f, mask in zip(frames, masks):
+        assert np.array_equal(mask, scene._near(prep.centers, prep.sizes, f))
+        assert prep.hits(scene, f, near=mask) == prep.hits(scene, f)
+        kept += int(mask.sum())
+    assert 0 < kept < masks.size

@@ -659,3 +659,60 @@ def test_a_pad_that_fits_the_overlap_is_placed_wholly_on_it_nearest_the_centre_o
     want = min([np.array([size / 2 + 5.0, size / 2 - w / 2]), np.array([size / 2 - h / 2, size / 2 + 8.0])],
                key=lambda q: float(np.linalg.norm(q - target)))
     assert np.allclose(got[0], want, atol=1e-6)
+
+
+def test_patches_of_many_pads_are_the_pads_parts_on_the_face():
+    # the pads of many positions cut from a face with a hole in one call: a pad wholly on
+    # the face is itself (on the grid), one off it is empty, and the others are exactly the
+    # part of the pad on the face, to the grid's rounding
+    import shapely
+
+    from gripselect import poses
+
+    face = shapely.box(0, 0, 40, 30).difference(shapely.box(15, 10, 25, 20))
+    grid = 1e-5
+    rng = np.random.default_rng(3)
+    centres = rng.uniform([-15, -15], [55, 45], size=(300, 2))
+    pads = np.array([poses.pad_polygon(c, (1.0, 0.0), (0.0, 1.0), 8.0, 6.0) for c in centres], dtype=object)
+    gridded = {}
+
+    def on_grid(idx):
+        return [gridded.setdefault(int(i), poses._on_grid(pads[int(i)], grid)) for i in idx]
+
+    got = poses._patches(pads, face, grid, on_grid)
+    kinds = set()
+    for pad, patch in zip(pads, got):
+        want = pad.intersection(face)
+        assert abs(patch.area - want.area) < 1e-3
+        if face.covers(pad):
+            assert patch.equals(poses._on_grid(pad, grid)) and patch.area == pytest.approx(48.0)
+            kinds.add("whole")
+        elif not face.intersects(pad):
+            assert patch.is_empty
+            kinds.add("off")
+        else:
+            assert 0 < patch.area < 48.0 and patch.geom_type in ("Polygon", "MultiPolygon")
+            kinds.add("part")
+    assert kinds == {"whole", "off", "part"}
+    # one pad alone gets the same patch
+    for k in (0, 1, 2, 100):
+        alone = poses._patch(pads[k], face, grid, lambda k=k: poses._on_grid(pads[k], grid))
+        assert alone.equals_exact(got[k], 0.0) or (alone.is_empty and got[k].is_empty)
+
+
+def test_contact_widths_are_the_short_sides_of_the_patches():
+    import shapely
+
+    from gripselect import poses
+    from gripselect.contacts import LINE_WIDTH
+
+    rect = shapely.box(0, 0, 3, 7)
+    turned = shapely.affinity.rotate(shapely.box(0, 0, 2.5, 9), 30, origin=(0, 0))
+    ell = shapely.box(0, 0, 10, 2).union(shapely.box(0, 0, 2, 10))  # its least rectangle: 10 × 10
+    sliver = shapely.LineString([(0, 0), (5, 0)]).buffer(0)  # empty
+    widths = poses._contact_widths([rect, turned, ell, sliver, None, shapely.Polygon()], False)
+    assert widths == pytest.approx([3.0, 2.5, 10.0, 0.0, 0.0, 0.0])
+    for g, w in zip([rect, turned, ell], widths):
+        assert poses.contact_width(g, False) == w
+    strip = shapely.box(0, 0, 12, LINE_WIDTH)
+    assert poses._contact_widths([strip, None], True) == pytest.approx([12.0, 0.0])

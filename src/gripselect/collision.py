@@ -152,6 +152,16 @@ class Scene:
         half = sizes @ np.abs(r).T / 2
         return np.all(c - half <= self._hi, axis=1) & np.all(c + half >= self._lo, axis=1)
 
+    def near_many(self, centers: np.ndarray, sizes: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """:meth:`_near` for the same boxes placed by many frames (k, 4, 4) at once: (k, n).
+        (The products round differently from one frame's, by float noise: far below the
+        micrometre the part's box is widened by, so a box the test keeps or drops either
+        way cannot touch a triangle.)"""
+        r, t = frames[:, :3, :3], frames[:, :3, 3]
+        c = np.einsum("nj,kij->kni", centers, r) + t[:, None, :]
+        half = np.einsum("nj,kij->kni", sizes, np.abs(r)) / 2
+        return np.all(c - half <= self._hi, axis=2) & np.all(c + half >= self._lo, axis=2)
+
     def hits(self, boxes: "list[Box] | PreparedBoxes", frame2part: np.ndarray) -> list[str]:
         """Names of the boxes (in a frame placed by ``frame2part``) that touch the part.
         ``boxes``: a list, or the same boxes prepared once (:class:`PreparedBoxes`) when
@@ -189,7 +199,9 @@ class PreparedBoxes:
         self._centers = [np.asarray(b.center) for b in self.boxes]
         self._objects = [fcl.CollisionObject(fcl.Box(*[float(x) for x in b.size]), fcl.Transform()) for b in self.boxes]
 
-    def hits(self, scene: Scene, frame2part: np.ndarray) -> list[str]:
+    def hits(self, scene: Scene, frame2part: np.ndarray, near: np.ndarray | None = None) -> list[str]:
+        """Names of the boxes that touch the part, placed by ``frame2part``; ``near``:
+        which of them come near it there, when already known (:meth:`Scene.near_many`)."""
         import fcl
 
         if not self.boxes:
@@ -197,7 +209,9 @@ class PreparedBoxes:
         f2p = np.asarray(frame2part, dtype=float)
         r = f2p[:3, :3]
         out = []
-        for k in np.flatnonzero(scene._near(self.centers, self.sizes, f2p)):
+        if near is None:
+            near = scene._near(self.centers, self.sizes, f2p)
+        for k in np.flatnonzero(near):
             obj = self._objects[k]
             # (the box's own frame, as _fcl_box places it)
             obj.setTransform(fcl.Transform(r, r @ self._centers[k] + f2p[:3, 3]))

@@ -27,6 +27,7 @@ entities and jaw/part collisions are checked.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -253,6 +254,22 @@ def _halfplane(normal2: np.ndarray, offset: float, bound: float):
     return square.intersection(poly)
 
 
+@dataclass(frozen=True, eq=False)
+class _Contacts:
+    """A pad's contacts as a grasp's judge measures them (see grasp_poses' contacts):
+    the pad, its patch on each face, the patches that carry the squeeze and their
+    widths (mm), which of the gripper's prepared boxes come near the part (one mask per
+    box set, or None each) and the gripper frame in the part (or None)."""
+
+    pad: object
+    patch_a: object
+    patch_b: object
+    carrying: tuple
+    widths: tuple[float, float]
+    near: list
+    g2p: np.ndarray | None
+
+
 @dataclass(frozen=True)
 class Load:
     """What the grasp must hold: the part's mass (kg) and a handling acceleration (m/s²)
@@ -352,6 +369,77 @@ def grasp_poses(
     budget = [RELOCATE_BUDGET]  # pad positions the slides around features may still judge
     device_boxes: list = []  # the gripper's boxes closed, along the approach and closing (PreparedBoxes)
 
+    def boxes_prepared() -> list:
+        """The gripper's boxes closed, along the approach and closing, prepared once for
+        every pad position of the candidate (:class:`PreparedBoxes`)."""
+        if not device_boxes:
+            device_boxes.extend(PreparedBoxes(b) for b in (
+                gripper_boxes(gripper, width + 2 * gap), approach_boxes(gripper, pre_opening, gripper.approach),
+                closing_boxes(gripper, pre_opening, width + 2 * gap)))
+        return device_boxes
+
+    def grasp_frame(rot: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The gripper frame in the part for an approach's rotation and a pad centre p."""
+        g2c = np.eye(4)
+        g2c[:3, :3] = rot
+        g2c[:3, 3] = [p[0], 0.0, p[1]]
+        return compose(c2p, g2c)
+
+    def contacts(items, pads=None, frames=None) -> list["_Contacts"]:
+        """For pads at many positions ((x2, z2, p) each: an approach's pad axes and the
+        pad centre), each pad's patch on each face, the patches that carry the squeeze
+        and their widths, all pads in one array (see :func:`_patches`); with ``frames``
+        (the gripper frames in the part), also which of the gripper's boxes come near
+        the part there.  ``pads``: the pad polygons, when already made."""
+        import shapely
+
+        if not len(items):
+            return []
+        if pads is None:
+            rings = []
+            for x2, z2, p in items:
+                a, b = x2 * gripper.pad_width / 2, z2 * gripper.pad_height / 2  # as pad_polygon
+                rings.append([p - a - b, p + a - b, p + a + b, p - a + b])
+            pads = shapely.polygons(np.array(rings, dtype=float))
+        pads = np.asarray(pads, dtype=object)
+        # the pad on each face (see _patch: the pad itself when wholly on the face, else
+        # the overlay, on the grid; polygons only, as an overlay can leave stray lines)
+        grid = tolerances.linear_mm * 1e-3
+        gridded: dict = {}
+
+        def on_grid(idx):
+            todo = [int(i) for i in idx if int(i) not in gridded]
+            if todo:
+                gridded.update(zip(todo, _on_grid(pads[todo], grid)))
+            return [gridded[int(i)] for i in idx]
+
+        patch_a = _patches(pads, region_a, grid, on_grid)
+        patch_b = patch_a if region_b is region_a else _patches(pads, region_b, grid, on_grid)
+        # the squeeze passes where the two patches face each other: on two flat faces the
+        # pads' pressure resultants must line up, so the width and the force that count are
+        # those of the patches' common part (a line contact is judged on its own patch)
+        if not lines[0] and not lines[1]:
+            common = list(patch_a)
+            apart = [i for i, (a, b) in enumerate(zip(patch_a, patch_b)) if a is not b]
+            if apart:
+                for i, g in zip(apart, _overlays(np.asarray([patch_a[i] for i in apart], dtype=object),
+                                                 np.asarray([patch_b[i] for i in apart], dtype=object), grid)):
+                    common[i] = g
+            carrying = [(g, g) for g in common]
+        else:
+            carrying = list(zip(patch_a, patch_b))
+        first = _contact_widths([c[0] for c in carrying], lines[0])
+        second = first.copy()
+        other = [i for i, c in enumerate(carrying) if not (c[1] is c[0] and lines[1] == lines[0])]
+        if other:
+            second[other] = _contact_widths([carrying[i][1] for i in other], lines[1])
+        near = [[None] * 3] * len(pads)
+        if frames is not None and scene is not None and len(frames):
+            masks = [scene.near_many(boxes.centers, boxes.sizes, np.asarray(frames)) for boxes in boxes_prepared()]
+            near = [[m[k] for m in masks] for k in range(len(pads))]
+        return [_Contacts(pads[k], patch_a[k], patch_b[k], carrying[k], (float(first[k]), float(second[k])), near[k],
+                          None if frames is None else frames[k]) for k in range(len(pads))]
+
     def direction(phi_deg: float):
         """One approach direction's frame and floors, or None for a direction from below
         the table: (angle, label, x2, z2, rot, approach_world, constraints, lines_c,
@@ -395,32 +483,33 @@ def grasp_poses(
         the pads of all the directions placed together (:func:`_place_pads`)."""
         dirs = [direction(a) for a in angles]
         live = [d for d in dirs if d is not None]
-        placed = iter(_place_pads(coarse_overlap, overlap_pts, coarse_a, coarse_b, target,
-                                  [(d[2], d[3], d[7], d[8]) for d in live], gripper, exact=tuple(lines),
-                                  slack=tolerances.linear_mm))
+        placed = _place_pads(coarse_overlap, overlap_pts, coarse_a, coarse_b, target,
+                             [(d[2], d[3], d[7], d[8]) for d in live], gripper, exact=tuple(lines),
+                             slack=tolerances.linear_mm)
+        # every direction's first pad measured together: its patches, widths and boxes
+        at = [(d, p) for d, p in zip(live, placed) if p is not None]
+        measured = iter(contacts([(d[2], d[3], p) for d, p in at], frames=[grasp_frame(d[4], p) for d, p in at]))
+        placed = iter(placed)
         for a, d in zip(angles, dirs):
             if d is None:
                 yield a, None, False
-            else:
-                yield (a, *approach(d, next(placed)))
+                continue
+            p = next(placed)
+            yield (a, *approach(d, p, None if p is None else next(measured)))
 
-    def approach(d, p) -> tuple[PoseTrial, bool]:
+    def approach(d, p, pre=None) -> tuple[PoseTrial, bool]:
         """Pose the gripper for one approach direction (``d`` from :func:`direction`) with
-        its pad placed at p (None: no place): a GraspPose appended to poses and (its
-        PoseTrial, whether it was a near miss: its pad found a place and failed only by
-        a collision)."""
+        its pad placed at p (None: no place; ``pre``: its contacts measured, see
+        :func:`contacts`): a GraspPose appended to poses and (its PoseTrial, whether it
+        was a near miss: its pad found a place and failed only by a collision)."""
         phi_deg, label, x2, z2, rot, approach_world, constraints, lines_c, _ = d
         if p is None:
             # (no direction near this one is likely to do better: not a near miss)
             where = " and ".join(fl.name for fl, _, _ in constraints) or "table"
             return PoseTrial(label, (("collision_table", f"no pad position touches the faces with the fingers above the {where}"),)), False
 
-        def judge(p: np.ndarray, full: bool = True):
-            """The failures of the pad at p (contact, floors, finger access, part) and what a
-            pose needs; ``full=False`` stops at the first test that fails, cheapest first
-            (then what a pose needs is None)."""
-            pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height)
-            # finger access: free space in front of each face over the pad (cheap: first)
+        def tight_at(p: np.ndarray) -> list[str]:
+            """The fingers without room in front of their face over the pad at p."""
             tight = []
             for side, (gap_pts, free) in enumerate(access):
                 if len(gap_pts) == 0:
@@ -433,33 +522,23 @@ def grasp_poses(
                     if worst < needed:
                         tight.append(f"finger {side + 1} needs {needed:.2f} mm in front of face {cand.faces[side]} "
                                      f"but has {worst:.2f} mm")
+            return tight
+
+        def judge(p: np.ndarray, full: bool = True, pre=None):
+            """The failures of the pad at p (contact, floors, finger access, part) and what a
+            pose needs; ``full=False`` stops at the first test that fails, cheapest first
+            (then what a pose needs is None).  ``pre``: this pad's contacts as
+            :func:`contacts` measured them with the other directions' first pads."""
+            pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height) if pre is None else pre.pad
+            # finger access: free space in front of each face over the pad (cheap: first)
+            tight = tight_at(p)
             # one failure per approach, however many fingers (counts stay per approach)
             access_failure = [("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)")] if tight else []
             if access_failure and not full:
                 return access_failure, None
-            # the pad on each face (see _patch: the pad itself when wholly on the face, else
-            # the overlay, on the grid; polygons only, as an overlay can leave stray lines)
-            grid = tolerances.linear_mm * 1e-3
-            gridded: list = []
-
-            def on_grid_pad():
-                if not gridded:
-                    gridded.append(_on_grid(pad, grid))
-                return gridded[0]
-
-            patch_a = _patch(pad, region_a, grid, on_grid_pad)
-            patch_b = patch_a if region_b is region_a else _patch(pad, region_b, grid, on_grid_pad)
+            c = contacts([(x2, z2, p)], [pad])[0] if pre is None else pre
+            patch_a, patch_b, carrying, widths = c.patch_a, c.patch_b, c.carrying, c.widths
             failures: list[tuple[str, str]] = []
-            # the squeeze passes where the two patches face each other: on two flat faces the
-            # pads' pressure resultants must line up, so the width and the force that count are
-            # those of the patches' common part (a line contact is judged on its own patch)
-            carrying = (patch_a, patch_b)
-            if not lines[0] and not lines[1]:
-                common = patch_a if patch_a is patch_b else _overlay(patch_a, patch_b, grid)
-                carrying = (common, common)
-            first = contact_width(carrying[0], lines[0])
-            same = carrying[1] is carrying[0] and lines[1] == lines[0]
-            widths = (first, first if same else contact_width(carrying[1], lines[1]))
             force = pad_force(gripper, carrying, lines)
             if min(widths) < gripper.min_contact_width - 1e-9:
                 failures.append(("small_contact", f"the contacts are {widths[0]:.2f} and {widths[1]:.2f} mm across their "
@@ -478,31 +557,29 @@ def grasp_poses(
                     failures.append(("collision_table", f"the {'fingertips' if height > -1 else 'gripper'} would be "
                                                         f"{height:.2f} mm above the {fl.name} (minimum {fl.clearance:g} mm)"))
             failures += access_failure
-            g2c = np.eye(4)
-            g2c[:3, :3] = rot
-            g2c[:3, 3] = [p[0], 0.0, p[1]]
-            g2p = compose(c2p, g2c)
+            g2p = grasp_frame(rot, p) if pre is None else pre.g2p
             if scene is not None and not access_failure and (full or not failures):
-                if not device_boxes:  # the same boxes at every pad position: prepared once
-                    device_boxes.extend(PreparedBoxes(b) for b in (
-                        gripper_boxes(gripper, width + 2 * gap), approach_boxes(gripper, pre_opening, gripper.approach),
-                        closing_boxes(gripper, pre_opening, width + 2 * gap)))
-                hit = [name for boxes in device_boxes for name in scene.hits(boxes, g2p)]
+                near = [None] * len(boxes_prepared()) if pre is None else pre.near
+                hit = [name for boxes, ok in zip(boxes_prepared(), near) for name in boxes.hits(scene, g2p, near=ok)]
                 if hit:
                     names = sorted({h.replace("-approach", " (approach)").replace("-closing", " (closing)") for h in hit})
                     failures.append(("collision_part", "hits the part: " + ", ".join(names)))
             return failures, (pad, patch_a, patch_b, widths, force, clearance, g2p)
 
-        failures, judged = judge(p)
+        failures, judged = judge(p, pre=pre)
         moved = None
         if failures and {code for code, _ in failures} <= _FEATURE_FAILURES:
             # the pad hit a rim, a boss or a groove wall: slide it about the face, deeper,
             # back and sideways, to a position whose contact still holds (see _around)
-            for q, shift in _around(p, x2, z2, gripper, lines_c):
-                if budget[0] <= 0:
-                    break
+            # (as many as the budget allows, their contacts measured together where the
+            # fingers have room: most slides run to the end of the list or of the budget)
+            slides = list(itertools.islice(_around(p, x2, z2, gripper, lines_c), max(0, budget[0])))
+            room = [k for k, (q, _) in enumerate(slides) if not tight_at(q)]
+            measured = dict(zip(room, contacts([(x2, z2, slides[k][0]) for k in room],
+                                               frames=[grasp_frame(rot, slides[k][0]) for k in room])))
+            for k, (q, shift) in enumerate(slides):
                 budget[0] -= 1
-                f2, j2 = judge(q, full=False)
+                f2, j2 = judge(q, full=False, pre=measured.get(k))
                 if not f2:
                     p, failures, judged, moved = q, f2, j2, shift
                     break
@@ -738,21 +815,54 @@ def _overlay(a, b, grid: float):
 
 
 def _patch(pad, region, grid: float, on_grid_pad):
-    """The part of the pad on a face region: the pad itself (on the grid:
-    ``on_grid_pad()``) when it lies wholly on the region (the region prepared once, as
-    every pad of a candidate meets it), else the overlay of the pad with the region,
-    clipped first to the pad's box when the region is complex (a face with many holes
-    is cut to the few edges near the pad)."""
+    """The part of the pad on a face region (see :func:`_patches`): ``on_grid_pad()``
+    gives the pad on the grid, when it lies wholly on the region."""
+    return _patches(np.array([pad], dtype=object), region, grid, lambda idx: [on_grid_pad() for _ in idx])[0]
+
+
+def _patches(pads: np.ndarray, region, grid: float, on_grid) -> list:
+    """The part of each pad (an array of polygons) on a face region: the pad itself on
+    the grid (``on_grid(indices)`` gives those pads so) when it lies wholly on the
+    region (the region prepared once, as every pad of a candidate meets it), else the
+    overlay of the pad with the region, clipped first to the pad's box when the region
+    is complex (a face with many holes is cut to the few edges near the pad).  The
+    predicates, the overlays and their rounding are one call for all the pads."""
     import shapely
 
     shapely.prepare(region)
-    if region.covers(pad):
-        return on_grid_pad()
-    if not region.intersects(pad):
-        return _polygonal(shapely.Polygon())
-    if shapely.get_num_coordinates(region) > CLIP_MIN_COORDS:
-        region = shapely.clip_by_rect(region, *pad.bounds)
-    return _polygonal(_overlay(pad, region, grid))
+    covered = shapely.covers(region, pads)
+    meets = covered | shapely.intersects(region, pads)
+    out: list = [None] * len(pads)
+    inside = np.flatnonzero(covered)
+    for i, g in zip(inside, on_grid(inside)):
+        out[i] = g
+    for i in np.flatnonzero(~meets):
+        out[i] = _polygonal(shapely.Polygon())
+    rest = np.flatnonzero(meets & ~covered)
+    if len(rest):
+        if shapely.get_num_coordinates(region) > CLIP_MIN_COORDS:
+            got = [_overlay(pads[i], shapely.clip_by_rect(region, *pads[i].bounds), grid) for i in rest]
+        else:
+            got = _overlays(pads[rest], region, grid)
+        for i, g in zip(rest, got):
+            out[i] = _polygonal(g)
+    return out
+
+
+def _overlays(a: np.ndarray, b, grid: float) -> list:
+    """:func:`_overlay` of each polygon of ``a`` with ``b`` (one geometry, or an array
+    of them, pairwise): the plain overlays and their rounding in one call each, and
+    :func:`_overlay` itself for any the plain overlay fails on."""
+    import shapely
+
+    others = b if isinstance(b, np.ndarray) else [b] * len(a)
+    try:
+        got = list(_on_grid(shapely.intersection(a, b), grid))
+    except shapely.errors.GEOSException:
+        return [_overlay(x, y, grid) for x, y in zip(a, others)]
+    for i in np.flatnonzero(~shapely.is_valid(np.asarray(got, dtype=object))):
+        got[i] = _overlay(a[i], others[i], grid)
+    return got
 
 
 def _on_grid(geom, grid: float):
@@ -898,19 +1008,35 @@ def _box_arrays(gripper: Gripper, closed: float, pre_opening: float, back: float
 def contact_width(patch, line: bool) -> float:
     """How wide a contact patch is (mm), the measure ``small_contact`` uses: for a patch
     on a face the short side of its minimum rotated rectangle, for a line contact the
-    length of line under the pad."""
-    if patch is None or patch.is_empty or patch.area <= 0:
-        return 0.0
+    length of line under the pad (see :func:`_contact_widths`)."""
+    return float(_contact_widths([patch], line)[0])
+
+
+def _contact_widths(patches, line: bool) -> np.ndarray:
+    """:func:`contact_width` of each patch (None, empty or without area: 0), the
+    minimum rotated rectangles in one call."""
+    import shapely
+
+    out = np.zeros(len(patches))
+    idx = [i for i, g in enumerate(patches) if g is not None and not g.is_empty and g.area > 0]
+    if not idx:
+        return out
+    geoms = np.asarray([patches[i] for i in idx], dtype=object)
     if line:
         from .contacts import LINE_WIDTH
 
-        return float(patch.area / LINE_WIDTH)
-    rect = patch.minimum_rotated_rectangle
-    if rect.geom_type != "Polygon":
-        return 0.0
-    xy = np.asarray(rect.exterior.coords)[:4]
-    sides = np.linalg.norm(np.diff(np.vstack([xy, xy[:1]]), axis=0), axis=1)
-    return float(sides.min())
+        out[idx] = shapely.area(geoms) / LINE_WIDTH
+        return out
+    rects = shapely.oriented_envelope(geoms)
+    poly = np.flatnonzero(shapely.get_type_id(rects) == 3)  # a degenerate patch gives a line or a point: 0
+    if len(poly):
+        xy, which = shapely.get_coordinates(rects[poly], return_index=True)
+        starts = np.searchsorted(which, np.arange(len(poly)))
+        corners = xy[starts[:, None] + np.arange(4)[None, :]]  # (k, 4, 2): each rectangle's first four
+        closed = np.concatenate([corners, corners[:, :1]], axis=1)
+        sides = np.linalg.norm(np.diff(closed, axis=1), axis=2)
+        out[np.asarray(idx)[poly]] = sides.min(axis=1)
+    return out
 
 
 def pad_force(gripper: Gripper, patches, lines=(False, False)) -> float:
