@@ -393,3 +393,23 @@ def test_cross_skips_only_lines_that_miss_the_boxes(monkeypatch):
         seen[want] += 1
     assert seen[True] > 40 and seen[False] > 40
     assert sum(skipped) > 40  # the shortcut answered many of the "no"s
+
+
+def test_patch_distance_below_settles_on_the_nearest_vertices_when_they_are_near_enough():
+    # pads and jaws in the same two planes (both contact frames the part's, both widths
+    # 10 mm): on the side at y = +5 the pad's patch ends at x = 4 and the jaw's begins at
+    # x = 5 (1 mm apart, exactly); their nearest vertices are √2 mm apart.  Below 5 mm the
+    # vertices settle it (√2, a distance the patches come within); below 1.2 mm they do
+    # not, and the exact 1 mm is measured; without ``below``, the exact distance
+    from shapely.geometry import box as rect
+
+    eye = np.eye(4)
+    grip = (rect(0, 0, 4, 4), rect(-50, -50, -46, -46))
+    clamp = (rect(5, 1, 9, 3), rect(60, 60, 64, 64))
+    assert patch_distance(eye, 10.0, grip, eye, 10.0, clamp) == pytest.approx(1.0, abs=1e-12)
+    assert patch_distance(eye, 10.0, grip, eye, 10.0, clamp, below=5.0) == pytest.approx(2 ** 0.5, abs=1e-12)
+    assert patch_distance(eye, 10.0, grip, eye, 10.0, clamp, below=1.2) == pytest.approx(1.0, abs=1e-12)
+    # a shared corner: 0, exactly, either way
+    touching = (rect(4, 4, 8, 8), clamp[1])
+    assert patch_distance(eye, 10.0, grip, eye, 10.0, touching, below=5.0) == 0.0
+    assert patch_distance(eye, 10.0, grip, eye, 10.0, touching) == 0.0

@@ -200,6 +200,8 @@ class _Sides(list):
 
     box: tuple | None
     inverse: np.ndarray
+    #: every polygon vertex of every side, in the part (k, 3): points of the patches
+    vertices: np.ndarray
 
 
 def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> _Sides:
@@ -236,6 +238,9 @@ def _sides(c2p: np.ndarray, width: float, patches, memo_on=None) -> _Sides:
     out.box = (tuple(min(v) for v in zip(*(b[0] for b in boxes))),
                tuple(max(v) for v in zip(*(b[1] for b in boxes)))) if boxes else None
     out.inverse = invert(np.asarray(c2p, dtype=float))
+    corners = [np.column_stack([xy[:, 0], np.full(len(xy), y), xy[:, 1]])
+               for y, polys, _, _, _ in out for xy in (shapely.get_coordinates(g) for g in polys) if len(xy)]
+    out.vertices = transform_points(np.asarray(c2p, dtype=float), np.vstack(corners)) if corners else np.zeros((0, 3))
     if memo is not None:
         memo[key] = (c2p, out)
     return out
@@ -255,8 +260,10 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     ``at_least`` (mm): the caller only needs to know whether the distance is below it;
     when the patches' bounding boxes are already that far apart, that lower bound is
     returned without sampling.  ``below`` (mm): the caller only needs to know whether
-    the distance is below this; the first pair of sides that comes nearer ends the
-    measure, and its distance (not necessarily the least) is returned.
+    the distance is below this; the nearest two vertices of the patches, when nearer
+    (an upper bound: they are points of the patches), or else the first pair of sides
+    that comes nearer, ends the measure, and that distance (not necessarily the least)
+    is returned.
     ``grip_pose`` / ``clamp_pose``: the poses the patches belong to, on which their
     boundary samples are kept for the next call."""
     import shapely
@@ -271,6 +278,13 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
         if bound >= at_least:
             return bound
 
+    if below is not None and len(grips.vertices) and len(clamps.vertices):
+        # the nearest two vertices (points of the patches) bound the least distance from
+        # above: nearer than the caller's ``below``, that settles it without measuring
+        gap = grips.vertices[:, None, :] - clamps.vertices[None, :, :]
+        nearest = float(np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).min()))
+        if nearest < below:
+            return nearest
     g2c = compose(clamps.inverse, grip_c2p)  # grip contact → clamp contact
     best = math.inf
     # the pairs of sides nearest first (by their bounding boxes), so that the best
