@@ -841,7 +841,10 @@ def _patches(pads: np.ndarray, region, grid: float, on_grid) -> list:
     rest = np.flatnonzero(meets & ~covered)
     if len(rest):
         if shapely.get_num_coordinates(region) > CLIP_MIN_COORDS:
-            got = [_overlay(pads[i], shapely.clip_by_rect(region, *pads[i].bounds), grid) for i in rest]
+            # (clip_by_rect takes one rectangle at a time; the overlays are still one call)
+            clipped = np.empty(len(rest), dtype=object)
+            clipped[:] = [shapely.clip_by_rect(region, *pads[i].bounds) for i in rest]
+            got = _overlays(pads[rest], clipped, grid)
         else:
             got = _overlays(pads[rest], region, grid)
         for i, g in zip(rest, got):
@@ -1537,21 +1540,25 @@ def clamp_poses(
     if not supports:
         return [], [PoseTrial("all", (("no_floor", "no flat face perpendicular to the closing axis can stand on the vise floor"),))]
     band = vise.grip_band
-    for faces, label in supports:
+    center = np.asarray(cand.center)
+    # the jaw rectangle (x along the jaws, z up) in the contact (x, z) coordinates
+    corners_v = np.array([[-vise.jaw_width / 2, 0.0, 0.0], [vise.jaw_width / 2, 0.0, 0.0],
+                          [vise.jaw_width / 2, 0.0, band], [-vise.jaw_width / 2, 0.0, band]])
+    frames, jaws = [], []
+    for faces, _ in supports:
         down = np.array(faces[0].normal)
-        offset = faces[0].offset
-        center = np.asarray(cand.center)
-        origin = center + (offset - float(center @ down)) * down
+        origin = center + (faces[0].offset - float(center @ down)) * down
         v2p = frame(origin, y=axis, z=-down)
-        p2v = invert(v2p)
+        frames.append((v2p, invert(v2p)))
+        jaws.append(Polygon(transform_points(compose(invert(c2p), v2p), corners_v)[:, [0, 2]]))
+    # every support's jaws on both faces in one overlay call (on the grid as the pads'
+    # patches are: a plain overlay rounded, see _overlays)
+    regions = np.empty(2 * len(jaws), dtype=object)
+    regions[:] = [r for _ in jaws for r in cand.face_regions]
+    cut = _overlays(np.array([j for j in jaws for _ in (0, 1)], dtype=object), regions, tolerances.linear_mm * 1e-3)
+    for k, ((faces, label), (v2p, p2v), jaw) in enumerate(zip(supports, frames, jaws)):
         failures: list[tuple[str, str]] = []
-        # the jaw rectangle (x along the jaws, z up) in the contact (x, z) coordinates
-        corners_v = np.array([[-vise.jaw_width / 2, 0.0, 0.0], [vise.jaw_width / 2, 0.0, 0.0],
-                              [vise.jaw_width / 2, 0.0, band], [-vise.jaw_width / 2, 0.0, band]])
-        local = transform_points(compose(invert(c2p), v2p), corners_v)
-        jaw = Polygon(local[:, [0, 2]])
-        # (on the grid as the pads' patches are: a plain overlay rounded, see _overlay)
-        patches = [_overlay(jaw, r, tolerances.linear_mm * 1e-3) for r in cand.face_regions]
+        patches = cut[2 * k:2 * k + 2]
         depths = []
         for ptc in patches:
             if ptc.is_empty or ptc.area <= tolerances.area_mm2:
