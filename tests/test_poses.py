@@ -506,29 +506,37 @@ def test_above_floors_empty_agrees_with_shapely():
     assert seen["empty"] > 50 and seen["kept"] > 50
 
 
+def _random_face(rng, most: float = 40.0):
+    """A random face region for the pad searches: a box up to ``most`` mm a side, half the
+    time with a notch or a hole."""
+    import shapely
+
+    x0, z0 = rng.uniform(-20, 5, 2)
+    f = shapely.box(x0, z0, x0 + rng.uniform(3, most), z0 + rng.uniform(3, most))
+    if rng.random() < 0.5:  # a notch or a hole
+        hx, hz = rng.uniform(-10, 10, 2)
+        f = f.difference(shapely.box(hx, hz, hx + rng.uniform(2, 8), hz + rng.uniform(2, 8)))
+    return f
+
+
+def _direction(phi):
+    """The pad's axes (x2, z2) in contact (x, z) for an approach at angle phi."""
+    return np.array([math.sin(phi), -math.cos(phi)]), np.array([math.cos(phi), math.sin(phi)])
+
+
 def test_the_two_stage_cover_chooses_the_pad_the_full_cover_chooses(monkeypatch):
     # the overhanging pad's search measures the second face only where the first leaves a
     # point in the running: on random pairs of faces, approaches and floors it must pick
     # the same pad centre as measuring both faces everywhere
-    import shapely
-
     from gripselect import poses
 
     rng = np.random.default_rng(8)
     chosen = 0
     for _ in range(120):
-        def face():
-            x0, z0 = rng.uniform(-20, 5, 2)
-            f = shapely.box(x0, z0, x0 + rng.uniform(3, 30), z0 + rng.uniform(3, 30))
-            if rng.random() < 0.5:  # a notch or a hole
-                hx, hz = rng.uniform(-10, 10, 2)
-                f = f.difference(shapely.box(hx, hz, hx + rng.uniform(2, 8), hz + rng.uniform(2, 8)))
-            return f
-        a, b = face(), face()
+        a, b = _random_face(rng, 30.0), _random_face(rng, 30.0)
         if a.is_empty or b.is_empty:
             continue
-        phi = rng.uniform(0, 2 * math.pi)
-        z2, x2 = np.array([math.cos(phi), math.sin(phi)]), np.array([math.sin(phi), -math.cos(phi)])
+        x2, z2 = _direction(rng.uniform(0, 2 * math.pi))
         lo_u, lo_v = rng.uniform(-25, 0, 2)
         box_uv = (lo_u, lo_u + rng.uniform(10, 40), lo_v, lo_v + rng.uniform(10, 40))
         lines = [(rng.normal(size=2), float(rng.uniform(-20, 5)))] if rng.random() < 0.6 else []
@@ -542,21 +550,6 @@ def test_the_two_stage_cover_chooses_the_pad_the_full_cover_chooses(monkeypatch)
             assert np.array_equal(got, want)
             chosen += 1
     assert chosen > 40
-
-
-def _random_face(rng):
-    import shapely
-
-    x0, z0 = rng.uniform(-20, 5, 2)
-    f = shapely.box(x0, z0, x0 + rng.uniform(3, 40), z0 + rng.uniform(3, 40))
-    if rng.random() < 0.5:  # a notch or a hole
-        hx, hz = rng.uniform(-10, 10, 2)
-        f = f.difference(shapely.box(hx, hz, hx + rng.uniform(2, 8), hz + rng.uniform(2, 8)))
-    return f
-
-
-def _direction(phi):
-    return np.array([math.sin(phi), -math.cos(phi)]), np.array([math.cos(phi), math.sin(phi)])  # x2, z2
 
 
 def test_the_pad_searches_of_many_directions_are_those_of_each_alone():
@@ -696,7 +689,7 @@ def test_patches_of_many_pads_are_the_pads_parts_on_the_face():
     assert kinds == {"whole", "off", "part"}
     # one pad alone gets the same patch
     for k in (0, 1, 2, 100):
-        alone = poses._patch(pads[k], face, grid, lambda k=k: poses._on_grid(pads[k], grid))
+        alone = poses._patches(pads[k:k + 1], face, grid, lambda idx, k=k: [poses._on_grid(pads[k], grid)])[0]
         assert alone.equals_exact(got[k], 0.0) or (alone.is_empty and got[k].is_empty)
 
 

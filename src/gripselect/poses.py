@@ -402,7 +402,7 @@ def grasp_poses(
                 rings.append([p - a - b, p + a - b, p + a + b, p - a + b])
             pads = shapely.polygons(np.array(rings, dtype=float))
         pads = np.asarray(pads, dtype=object)
-        # the pad on each face (see _patch: the pad itself when wholly on the face, else
+        # the pad on each face (see _patches: the pad itself when wholly on the face, else
         # the overlay, on the grid; polygons only, as an overlay can leave stray lines)
         grid = tolerances.linear_mm * 1e-3
         gridded: dict = {}
@@ -528,7 +528,8 @@ def grasp_poses(
             """The failures of the pad at p (contact, floors, finger access, part) and what a
             pose needs; ``full=False`` stops at the first test that fails, cheapest first
             (then what a pose needs is None).  ``pre``: this pad's contacts as
-            :func:`contacts` measured them with the other directions' first pads."""
+            :func:`contacts` measured them with other pads (every direction's first
+            pad, or a direction's slides)."""
             pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height) if pre is None else pre.pad
             # finger access: free space in front of each face over the pad (cheap: first)
             tight = tight_at(p)
@@ -812,12 +813,6 @@ def _overlay(a, b, grid: float):
         pass
     # (rounding can also leave a sliver that crosses itself: then the robust overlay)
     return a.intersection(b, grid_size=grid)
-
-
-def _patch(pad, region, grid: float, on_grid_pad):
-    """The part of the pad on a face region (see :func:`_patches`): ``on_grid_pad()``
-    gives the pad on the grid, when it lies wholly on the region."""
-    return _patches(np.array([pad], dtype=object), region, grid, lambda idx: [on_grid_pad() for _ in idx])[0]
 
 
 def _patches(pads: np.ndarray, region, grid: float, on_grid) -> list:
