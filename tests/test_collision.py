@@ -55,9 +55,17 @@ def test_near_many_keeps_the_boxes_near_keeps_for_each_frame():
         frames.append(f)
     masks = scene.near_many(prep.centers, prep.sizes, np.array(frames))
     assert masks.shape == (400, len(prep.boxes))
+    lo, hi = part.vertices.min(axis=0) - 1e-3, part.vertices.max(axis=0) + 1e-3
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     kept = 0
     for f, mask in zip(frames, masks):
         assert np.array_equal(mask, scene._near(prep.centers, prep.sizes, f))
+        # each box's eight corners placed one by one: its box in the part meets the part's
+        for b, near in zip(prep.boxes, mask):
+            corners = (np.asarray(b.center) + signs * np.asarray(b.size) / 2) @ f[:3, :3].T + f[:3, 3]
+            gap = np.maximum(corners.min(axis=0) - hi, lo - corners.max(axis=0)).max()
+            if abs(gap) > 1e-9:
+                assert near == (gap < 0)
         assert prep.hits(scene, f, near=mask) == prep.hits(scene, f)
         kept += int(mask.sum())
     assert 0 < kept < masks.size

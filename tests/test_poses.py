@@ -541,9 +541,9 @@ def test_the_two_stage_cover_chooses_the_pad_the_full_cover_chooses(monkeypatch)
         box_uv = (lo_u, lo_u + rng.uniform(10, 40), lo_v, lo_v + rng.uniform(10, 40))
         lines = [(rng.normal(size=2), float(rng.uniform(-20, 5)))] if rng.random() < 0.6 else []
         target = rng.uniform(-10, 10, 2)
-        got = poses._best_overhang(box_uv, a, b, target, x2, z2, GRIPPER, lines)
+        got = poses._best_overhangs([(box_uv, x2, z2, lines)], a, b, target, GRIPPER)[0]
         monkeypatch.setattr(poses, "COVER_TWO_STAGE", False)
-        want = poses._best_overhang(box_uv, a, b, target, x2, z2, GRIPPER, lines)
+        want = poses._best_overhangs([(box_uv, x2, z2, lines)], a, b, target, GRIPPER)[0]
         monkeypatch.setattr(poses, "COVER_TWO_STAGE", True)
         assert (got is None) == (want is None)
         if got is not None:

@@ -147,16 +147,11 @@ class Scene:
     def _near(self, centers: np.ndarray, sizes: np.ndarray, f2p: np.ndarray) -> np.ndarray:
         """Which boxes (centres and sizes (n, 3) in a frame placed by ``f2p``) have a
         bounding box that meets the part's: the others cannot touch a triangle."""
-        r, t = f2p[:3, :3], f2p[:3, 3]
-        c = centers @ r.T + t
-        half = sizes @ np.abs(r).T / 2
-        return np.all(c - half <= self._hi, axis=1) & np.all(c + half >= self._lo, axis=1)
+        return self.near_many(centers, sizes, np.asarray(f2p, dtype=float)[None])[0]
 
     def near_many(self, centers: np.ndarray, sizes: np.ndarray, frames: np.ndarray) -> np.ndarray:
-        """:meth:`_near` for the same boxes placed by many frames (k, 4, 4) at once: (k, n).
-        (The products round differently from one frame's, by float noise: far below the
-        micrometre the part's box is widened by, so a box the test keeps or drops either
-        way cannot touch a triangle.)"""
+        """:meth:`_near` for the same boxes placed by many frames (k, 4, 4) at once: (k, n)
+        (every approach direction's first pad of a candidate)."""
         r, t = frames[:, :3, :3], frames[:, :3, 3]
         c = np.einsum("nj,kij->kni", centers, r) + t[:, None, :]
         half = np.einsum("nj,kij->kni", sizes, np.abs(r)) / 2

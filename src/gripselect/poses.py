@@ -259,7 +259,7 @@ class _Contacts:
     """A pad's contacts as a grasp's judge measures them (see grasp_poses' contacts):
     the pad, its patch on each face, the patches that carry the squeeze and their
     widths (mm), which of the gripper's prepared boxes come near the part (one mask per
-    box set, or None each) and the gripper frame in the part (or None)."""
+    box set; None when not measured) and the gripper frame in the part (or None)."""
 
     pad: object
     patch_a: object
@@ -433,7 +433,7 @@ def grasp_poses(
         other = [i for i, c in enumerate(carrying) if not (c[1] is c[0] and lines[1] == lines[0])]
         if other:
             second[other] = _contact_widths([carrying[i][1] for i in other], lines[1])
-        near = [[None] * 3] * len(pads)
+        near = [None] * len(pads)
         if frames is not None and scene is not None and len(frames):
             masks = [scene.near_many(boxes.centers, boxes.sizes, np.asarray(frames)) for boxes in boxes_prepared()]
             near = [[m[k] for m in masks] for k in range(len(pads))]
@@ -524,15 +524,15 @@ def grasp_poses(
                                      f"but has {worst:.2f} mm")
             return tight
 
-        def judge(p: np.ndarray, full: bool = True, pre=None):
+        def judge(p: np.ndarray, full: bool = True, pre=None, tight: list[str] | None = None):
             """The failures of the pad at p (contact, floors, finger access, part) and what a
             pose needs; ``full=False`` stops at the first test that fails, cheapest first
             (then what a pose needs is None).  ``pre``: this pad's contacts as
             :func:`contacts` measured them with other pads (every direction's first
-            pad, or a direction's slides)."""
+            pad, or a direction's slides); ``tight``: :func:`tight_at` p, when known."""
             pad = pad_polygon(p, x2, z2, gripper.pad_width, gripper.pad_height) if pre is None else pre.pad
             # finger access: free space in front of each face over the pad (cheap: first)
-            tight = tight_at(p)
+            tight = tight_at(p) if tight is None else tight
             # one failure per approach, however many fingers (counts stay per approach)
             access_failure = [("finger_does_not_fit", "; ".join(tight) + " (a slot or pocket)")] if tight else []
             if access_failure and not full:
@@ -560,7 +560,7 @@ def grasp_poses(
             failures += access_failure
             g2p = grasp_frame(rot, p) if pre is None else pre.g2p
             if scene is not None and not access_failure and (full or not failures):
-                near = [None] * len(boxes_prepared()) if pre is None else pre.near
+                near = pre.near if pre is not None and pre.near is not None else [None] * len(boxes_prepared())
                 hit = [name for boxes, ok in zip(boxes_prepared(), near) for name in boxes.hits(scene, g2p, near=ok)]
                 if hit:
                     names = sorted({h.replace("-approach", " (approach)").replace("-closing", " (closing)") for h in hit})
@@ -575,12 +575,13 @@ def grasp_poses(
             # (as many as the budget allows, their contacts measured together where the
             # fingers have room: most slides run to the end of the list or of the budget)
             slides = list(itertools.islice(_around(p, x2, z2, gripper, lines_c), max(0, budget[0])))
-            room = [k for k, (q, _) in enumerate(slides) if not tight_at(q)]
+            tights = [tight_at(q) for q, _ in slides]
+            room = [k for k, tight in enumerate(tights) if not tight]
             measured = dict(zip(room, contacts([(x2, z2, slides[k][0]) for k in room],
                                                frames=[grasp_frame(rot, slides[k][0]) for k in room])))
             for k, (q, shift) in enumerate(slides):
                 budget[0] -= 1
-                f2, j2 = judge(q, full=False, pre=measured.get(k))
+                f2, j2 = judge(q, full=False, pre=measured.get(k), tight=tights[k])
                 if not f2:
                     p, failures, judged, moved = q, f2, j2, shift
                     break
@@ -1115,13 +1116,6 @@ def _place_pads(overlap, overlap_pts, region_a, region_b, target, directions, gr
     return out
 
 
-def _best_overhang(box_uv, region_a, region_b, target, x2, z2, gripper: Gripper, lines, exact: bool = False) -> np.ndarray | None:
-    """Where the pad, overhanging, covers the most of both faces (ties: nearest target);
-    None if no position above the table touches both: :func:`_best_overhangs` for one
-    approach direction."""
-    return _best_overhangs([(box_uv, x2, z2, lines)], region_a, region_b, target, gripper, exact)[0]
-
-
 def _best_overhangs(searches, region_a, region_b, target, gripper: Gripper, exact=False) -> list:
     """For each of several approach directions of one candidate, where the pad,
     overhanging, covers the most of both faces (ties: nearest target); None where no
@@ -1292,7 +1286,7 @@ def _segment_starts(seg: np.ndarray) -> np.ndarray:
 
 
 #: the pad search measures the second face's cover only where the first's leaves a point
-#: in the running (see _best_overhang); False measures both everywhere (the same choice)
+#: in the running (see _best_overhangs); False measures both everywhere (the same choice)
 COVER_TWO_STAGE = True
 
 #: the margin (mm, in the floors' units) by which _above_floors_empty widens the box and
@@ -1304,7 +1298,7 @@ def _above_floors_empty(box_uv, x2: np.ndarray, z2: np.ndarray, lines, margin: f
     """True if no point of the box of pad centres (``box_uv``: low and high along x2,
     then along z2) satisfies every floor line (n·p ≥ offset), even with the box widened
     and the lines relaxed by ``margin``: the box clipped by each line in turn (a convex
-    polygon cut by a half-plane).  A True answer is exact for :func:`_best_overhang`,
+    polygon cut by a half-plane).  A True answer is exact for :func:`_best_overhangs`,
     whose candidates all lie in the box and above the lines within 1e-6.  (The same
     as overlaying the box with :func:`_halfplane`'s polygons, on four to six points
     without shapely's objects: it runs before every overhanging pad's search.)"""
