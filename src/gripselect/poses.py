@@ -1017,16 +1017,18 @@ def _contact_widths(patches, line: bool) -> np.ndarray:
     import shapely
 
     out = np.zeros(len(patches))
-    idx = [i for i, g in enumerate(patches) if g is not None and not g.is_empty and g.area > 0]
-    if not idx:
+    geoms = np.empty(len(patches), dtype=object)
+    geoms[:] = list(patches)
+    areas = shapely.area(geoms)  # NaN for None, 0 for an empty patch
+    idx = np.flatnonzero(areas > 0)
+    if not len(idx):
         return out
-    geoms = np.asarray([patches[i] for i in idx], dtype=object)
     if line:
         from .contacts import LINE_WIDTH
 
-        out[idx] = shapely.area(geoms) / LINE_WIDTH
+        out[idx] = areas[idx] / LINE_WIDTH
         return out
-    rects = shapely.oriented_envelope(geoms)
+    rects = shapely.oriented_envelope(geoms[idx])
     poly = np.flatnonzero(shapely.get_type_id(rects) == 3)  # a degenerate patch gives a line or a point: 0
     if len(poly):
         xy, which = shapely.get_coordinates(rects[poly], return_index=True)
@@ -1034,7 +1036,7 @@ def _contact_widths(patches, line: bool) -> np.ndarray:
         corners = xy[starts[:, None] + np.arange(4)[None, :]]  # (k, 4, 2): each rectangle's first four
         closed = np.concatenate([corners, corners[:, :1]], axis=1)
         sides = np.linalg.norm(np.diff(closed, axis=1), axis=2)
-        out[np.asarray(idx)[poly]] = sides.min(axis=1)
+        out[idx[poly]] = sides.min(axis=1)
     return out
 
 
