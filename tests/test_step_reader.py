@@ -721,18 +721,71 @@ def test_every_step_transfer_is_under_the_deadline(tmp_path, monkeypatch):
     assert read_part(path).kind_counts["cylinder"] == 2
 
 
-@pytest.mark.parametrize("how", ["forked", "fresh interpreter"])
-def test_step_whose_parser_looped_in_the_isolated_child(monkeypatch, how):
-    # found by `make fuzz`: a damaged STEP file (a record cut in half, an unresolved
-    # reference) parses in this process, so it went to the isolated child, where OCCT's
-    # parser looped forever: the child ran as `python -m gripselect.readers.step`, which
-    # executes this module twice.  It is now read in a fork (with a parse deadline), or
-    # where there is no fork in a fresh interpreter that imports the module once.
-    path = CORPUS / "step" / "parser-loops-in-a-second-interpreter.step"
-    monkeypatch.setattr(step_reader, "ISOLATED_TIMEOUT_S", 60.0)
-    monkeypatch.setattr(step_reader, "PARSE_TIMEOUT_S", 30.0)
-    if how == "fresh interpreter":
+@pytest.mark.parametrize("how", ["forked", "no fork"])
+def test_step_entity_defined_twice_never_reaches_occts_parser(monkeypatch, how):
+    # found by `make fuzz`: a damaged STEP file (#41 defined twice, a record cut in half,
+    # an unresolved reference).  OCCT's parser looped forever on it, but only in some
+    # processes: its second pass over the entity names (run when a name repeats) reads
+    # memory it never set, and loops where that memory holds -1s.  Measured: 6 of 6
+    # forks looped after freeing blocks of 1.5-6 KB filled with 0xFF, none without the
+    # repeated #41 or with glibc zeroing new blocks.  The tests hit it about once in
+    # three full runs, in a fork of the pytest process, and once in this process where
+    # there is no fork (and no deadline).  The text scan now refuses the file before
+    # OCCT parses it, so it must never reach `_load`.
+    path = CORPUS / "step" / "entity-defined-twice.step"
+    monkeypatch.setattr(step_reader, "PARSE_TIMEOUT_S", 10.0)  # a regression: a ReadError, not a hang
+
+    def parse(*args):
+        raise AssertionError("OCCT parsed the file")
+
+    monkeypatch.setattr(step_reader, "_load", parse)
+    if how == "no fork":
         monkeypatch.delattr(step_reader.os, "fork")
-    with pytest.raises(ReadError, match=r"parser-loops-in-a-second-interpreter\.step: the solid encloses no positive "
-                                        r"volume .*\(OCCT: ERR StepFile : Incorrect Syntax"):
+    with pytest.raises(ReadError, match=r"entity-defined-twice\.step:638: entity #41 is defined twice, on lines 53 "
+                                        r"and 638; an entity instance name must be unique in a STEP file"):
         read_part(path)
+
+
+def _scan(tmp_path, text: str):
+    path = tmp_path / "t.step"
+    path.write_bytes(text.encode())
+    return step_reader._early_scan(path, str(path), None)
+
+
+#: a file's entity table as the early scan sees it (not a valid model: the scan reads text)
+_TABLE = "ISO-10303-21;\nHEADER;\nFILE_SCHEMA(('X'));\nENDSEC;\nDATA;\n{}\nENDSEC;\nEND-ISO-10303-21;\n"
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 3, 5, 7, 13, 64, 100, 8 << 20])
+def test_early_scan_finds_a_repeated_name_at_any_chunk_edge(tmp_path, monkeypatch, chunk):
+    # the scan reads the file in chunks: a name cut at a chunk's edge is still found, and
+    # a name is never found twice because it lies on an edge
+    monkeypatch.setattr(step_reader, "_SCAN_CHUNK", chunk)
+    body = "#1 = A('',#2);\n#2 = B(\n  #3);\n#3=C();\n#20 = D();\n#200 = E(#20);\n"
+    assert _scan(tmp_path, _TABLE.format(body)) == []
+    with pytest.raises(ReadError, match=r"t\.step:12: entity #20 is defined twice, on lines 10 and 12"):
+        _scan(tmp_path, _TABLE.format(body + "#20 = D();\n"))
+    with pytest.raises(ReadError, match=r"entity #3 is defined twice, on lines 9 and 12"):
+        _scan(tmp_path, _TABLE.format(body + "#003\t=C();\n"))  # leading zeros: the same name
+
+
+def test_early_scan_skips_names_in_strings_and_comments(tmp_path):
+    assert _scan(tmp_path, _TABLE.format("#1 = A('x;#2=y',#2);\n#2 = B('it''s;#1=');\n")) == []
+    assert _scan(tmp_path, _TABLE.format("#1 = A(#2);\n/* ;#1 = A(#2); */\n#2 = B();\n")) == []
+    # an unclosed string or comment runs to the end of the file
+    assert _scan(tmp_path, _TABLE.format("#1 = A('x);\n#1 = A();\n")) == []
+    assert _scan(tmp_path, _TABLE.format("#1 = A();\n/* #1 = A();\n")) == []
+    with pytest.raises(ReadError, match=r"entity #1 is defined twice, on lines 6 and 8"):
+        _scan(tmp_path, _TABLE.format("#1 = A('a');\n/* #1 = */ #2 = B('#1 =');\n#1 = A();\n"))
+
+
+def test_early_scan_sends_a_scoped_file_that_repeats_a_name_to_isolation(tmp_path, monkeypatch):
+    # names may repeat legally inside &SCOPE … ENDSCOPE: not refused, but OCCT's second
+    # pass runs on it, so where there is no fork it is read in a fresh interpreter
+    text = _TABLE.format("#1 = &SCOPE\n#2 = B();\nENDSCOPE A(#2);\n#2 = C();\n")
+    assert _scan(tmp_path, text) == ["entity #2 is defined on lines 7 and 9 (in a file with &SCOPE)"]
+    sent = []
+    monkeypatch.setattr(step_reader, "_in_child", lambda p, **kw: sent.append(kw["suspect"]) or "read in isolation")
+    monkeypatch.delattr(step_reader.os, "fork")
+    assert read_part(tmp_path / "t.step") == "read in isolation"
+    assert sent == [["entity #2 is defined on lines 7 and 9 (in a file with &SCOPE)"]]

@@ -305,7 +305,8 @@ def run_in_interpreter(target: str, kwargs: dict, *, deadline_s: float) -> Any:
         try:
             proc = subprocess.run(
                 # not ``-m module``: that runs the module twice (as __main__ and when
-                # imported), and OCCT's STEP parser then looped forever on a damaged file
+                # imported).  (A loop of OCCT's STEP parser once blamed on it came from
+                # a repeated entity name: see readers.step._early_scan.)
                 [sys.executable, "-c", "import sys; from gripselect.isolation import _interpreter_main; "
                  "sys.exit(_interpreter_main(sys.argv[1]))", str(request)],
                 env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,

@@ -13,15 +13,17 @@
    - a STEP file whose ``ReadFile`` fails is never transferred (``TransferRoots`` after
      a failed ``ReadFile`` crashes the process);
    - a STEP file is first scanned as text (:func:`_early_scan`): its faces counted in
-     the entity table against ``max_faces`` and its length units checked, before OCCT's
-     transfer (which alone takes minutes on some hostile files);
+     the entity table against ``max_faces``, its length units checked and a repeated
+     entity name refused, before OCCT's parser (which reads memory it never set, and
+     can loop forever, on a file that repeats a name) and its transfer (which alone
+     takes minutes on some hostile files);
    - every file is then read entirely in a forked child (:mod:`gripselect.isolation`),
      whose Part comes back pickled, under a parse deadline and a whole-read deadline:
      IGES and BREP parsers build damaged shapes from damaged bytes without any warning
      (and BRepCheck, ShapeFix or the mesher then crash or hang on them),
      ``TransferRoots`` can crash on a STEP file whose ``ReadFile`` reported errors or
-     take minutes on a valid one, and OCCT's STEP parser has looped forever in a
-     process that had parsed damaged files before.  A crash or a deadline there is a
+     take minutes on a valid one, and OCCT's STEP parser may still loop in ways not
+     known yet (it has on a repeated entity name).  A crash or a deadline there is a
      ReadError here, naming the errors the parser reported if it did;
    - where there is no fork, a file is read in this process unless its ``ReadFile``
      reports errors (syntax errors, unresolved references) or its parsed model fails
@@ -265,30 +267,56 @@ _SOLID_ENTITIES = (b"MANIFOLD_SOLID_BREP(", b"BREP_WITH_VOIDS(")
 
 
 _UNIT_FACTOR = re.compile(rb"LENGTH_MEASURE_WITH_UNIT\(LENGTH_MEASURE\(([^)]*)\)")
+#: bytes of the file the early scan reads at a time
+_SCAN_CHUNK = 8 << 20
+#: an entity instance's definition in the text with no white space: ``;#41=``
+_DEFINITION = re.compile(rb";#0*(\d+)=")
+#: in the file as it is: a definition ``#41 =``, or the start of a string or a comment
+_TOKEN = re.compile(rb"#(\d+)\s*=|'|/\*")
 #: the plausible range of a length unit's conversion factor (1e-6: a micrometre in mm … 1e6: a km in mm)
 UNIT_FACTOR_RANGE = (1e-6, 1e6)
 
 
-def _early_scan(p: Path, src: str, max_faces: int | None) -> None:
-    """Checks of the STEP text before OCCT's transfer, which alone can take minutes on a
-    hostile file (5,006 faces sharing one bound: over 200 s):
+def _early_scan(p: Path, src: str, max_faces: int | None) -> list[str]:
+    """Checks of the STEP text before OCCT's parser and transfer; the transfer alone can
+    take minutes on a hostile file (5,006 faces sharing one bound: over 200 s):
 
     - ``--max-faces`` on the faces counted in the entity table, for a file with at most
       one solid (with several, the chosen one may be under the limit; those are
       counted after the transfer);
     - every length unit defined by conversion must have a positive, plausible factor: a
-      negative one mirrors the part, zero or 1e-12 collapses it, 1e12 blows it up."""
+      negative one mirrors the part, zero or 1e-12 collapses it, 1e12 blows it up;
+    - no entity instance name (``#41``) is defined twice (see :func:`_defined_twice`).
+      OCCT's parser numbers the entities in a second pass when a name repeats, and that
+      pass reads memory it never set: it looped forever in a process whose freed memory
+      held -1s (measured).  A file without ``&SCOPE`` that repeats a name breaks ISO
+      10303-21 and is an error here; one with ``&SCOPE`` may repeat names legally, and
+      the returned reason asks that it be read in isolation (under a deadline).
+
+    Returns the reasons to read the file in an isolated child (empty for most files)."""
     from ..limits import check_count
 
     faces = solids = 0
-    tail = b""
+    tail = b""  # the last bytes of the chunk before, upper case with no white space
+    names: list[bytes] = []  # every ``#n=`` after a ``;``
+    carry = b""  # the text after the last ``;`` so far (a name cut at the chunk edge)
+    scope = False
     try:
         with p.open("rb") as fh:
             while True:
-                chunk = fh.read(8 << 20)
+                chunk = fh.read(_SCAN_CHUNK)
                 if not chunk:
                     break
-                block = (tail + chunk).upper().replace(b" ", b"").replace(b"\r", b"").replace(b"\n", b"")
+                flat = chunk.upper()
+                for space in (b" ", b"\r", b"\n", b"\t"):
+                    flat = flat.replace(space, b"")
+                joined = carry + flat
+                cut = joined.rfind(b";")
+                if cut >= 0:
+                    names += _DEFINITION.findall(joined, 0, cut)
+                    carry = joined[cut:cut + 64]  # a name starts right after a ``;``
+                scope = scope or b"&SCOPE" in joined
+                block = tail + flat
                 for m in _UNIT_FACTOR.finditer(block):
                     text = m.group(1).decode("latin-1")
                     try:
@@ -302,16 +330,59 @@ def _early_scan(p: Path, src: str, max_faces: int | None) -> None:
                                         "mirror the part, zero would collapse it)", path=src)
                 faces += sum(block.count(k) for k in _FACE_ENTITIES)
                 solids += sum(block.count(k) for k in _SOLID_ENTITIES)
-                tail = chunk[-64:]
+                tail = flat[-64:]
                 # an entity name cut at the chunk edge is counted in the next block; one whole
                 # in the tail is counted twice: subtract those
-                t = tail.upper().replace(b" ", b"")
-                faces -= sum(t.count(k) for k in _FACE_ENTITIES)
-                solids -= sum(t.count(k) for k in _SOLID_ENTITIES)
+                faces -= sum(tail.count(k) for k in _FACE_ENTITIES)
+                solids -= sum(tail.count(k) for k in _SOLID_ENTITIES)
     except OSError as exc:
         raise ReadError(f"cannot read the file ({exc.strerror or exc})", path=src) from None
+    names += _DEFINITION.findall(carry)
     if solids <= 1 and max_faces:
         check_count(src, "max_faces", faces, max_faces, "counted in the file's entity table, before OCCT reads it")
+    if not scope and len(set(names)) == len(names):
+        return []
+    # exact: strings and comments may hold ``;#n=``, and a scope's first name follows ``&SCOPE``
+    twice = _defined_twice(p)
+    if not twice:
+        return []
+    name, (first, second) = twice
+    if scope:
+        return [f"entity #{name} is defined on lines {first} and {second} (in a file with &SCOPE)"]
+    raise ReadError(f"entity #{name} is defined twice, on lines {first} and {second}; an entity instance name "
+                    "must be unique in a STEP file (ISO 10303-21): is the file damaged?", path=src, line=second)
+
+
+def _defined_twice(p: Path) -> tuple[int, tuple[int, int]] | None:
+    """The first entity instance name the file defines twice, with the lines of both
+    definitions; None when every name is unique.
+
+    Exact, unlike the scan it confirms: names inside strings and comments are skipped
+    (an unclosed string or comment runs to the end of the file).  Linear in the file's
+    length; run only when that scan found a repeated name (the file is mapped, not read)."""
+    import mmap
+
+    with p.open("rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        seen: dict[int, int] = {}
+        at = 0
+        while m := _TOKEN.search(mm, at):
+            at = m.end()
+            if m.group(1) is not None:
+                n = int(m.group(1))
+                if n in seen:
+                    return n, (mm[:seen[n]].count(b"\n") + 1, mm[:m.start()].count(b"\n") + 1)
+                seen[n] = m.start()
+            elif m.group() == b"'":
+                while (at := mm.find(b"'", at)) >= 0 and mm[at + 1:at + 2] == b"'":
+                    at += 2  # a quote written twice is a quote in the string
+                if at < 0:
+                    break
+                at += 1
+            elif (at := mm.find(b"*/", at)) < 0:
+                break
+            else:
+                at += 2
+    return None
 
 
 def read_cad(
@@ -347,11 +418,13 @@ def read_cad(
             raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_MM)}", path=src)
     if not _IN_CHILD and hasattr(os, "fork"):
         if fmt == "step":
-            _early_scan(p, src, max_faces)
+            _early_scan(p, src, max_faces)  # what it asks to isolate is: every file is read in a fork
         sniff_cad(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
         return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     if fmt == "step" and not _IN_CHILD:
-        _early_scan(p, src, max_faces)
+        if isolate := _early_scan(p, src, max_faces):  # no fork here: a fresh interpreter, under a deadline
+            return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces,
+                             suspect=isolate)
     t0 = time.perf_counter()
     try:
         shape, declared, warnings, occt, labels = _load(p, fmt, src)
@@ -533,8 +606,9 @@ def _in_child(p: Path, *, fmt, units, solid, tolerances, max_faces, suspect: lis
     ShapeFix, the mesher) crashes (SIGSEGV) or hangs; nothing tells such a file apart
     beforehand.  ``TransferRoots`` can crash on a STEP file whose ``ReadFile`` reported
     errors, takes minutes on some valid ones (5,006 faces sharing one bound), and the
-    STEP parser has been seen to loop forever in a process that had parsed other
-    (damaged) files before: a fork of a process that never parses starts clean.
+    STEP parser looped forever, in some processes only, on a file that repeats an
+    entity name (:func:`_early_scan` now refuses those, or isolates them when the file
+    uses ``&SCOPE``): a parse deadline guards against loops not known yet.
 
     So the read runs in a fork (:func:`gripselect.isolation.run_forked`; where there is
     no fork, a fresh interpreter, ≈ 2 s more) and its Part or ReadError comes back; a
