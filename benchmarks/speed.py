@@ -9,7 +9,11 @@ checkout of ``--baseline`` (default 68f406b, before the work on speed) and on th
 each part in a fresh process, before and after in turn and ``--repeat`` times (the
 fastest run of each side kept, so that a drifting load is not charged to one side), and
 prints before, after and their ratio (on a busy machine the ratios, not the absolute
-times, are the figures to read)::
+times, are the figures to read).  Each part's CPU time is measured too, in the same
+child after its timed plan: ``read_part`` (the forked reader's CPU included) and then
+``plan`` of that Part, the least of the rounds.  CPU time does not grow with the other
+work on the machine as wall time does: where the wall rows of the two sides disagree
+with their CPU rows, trust the CPU rows::
 
     .venv/bin/python benchmarks/speed.py [--quick] [--baseline REV]
 
@@ -164,6 +168,33 @@ def _raw_step_read(path: str) -> float | None:
     return best
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its children that have ended (the forked
+    reader's among them: OCCT parses there)."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime  # µs resolution (os.times: 10 ms)
+
+
+def _cpu_split(args, out: dict) -> None:
+    """The part's CPU time, read and planning apart: ``read_part`` (its forked child's
+    CPU included), then ``plan`` of that Part.  CPU time is what the code costs: the
+    wall times beside it grow with whatever else the machine runs."""
+    import gc
+
+    from gripselect import plan, read_part
+    from gripselect.poses import GraspOptions
+
+    gc.collect()
+    c0 = _cpu_s()
+    part = read_part(args.path, units=args.units)
+    c1 = _cpu_s()
+    plan(part, gripper=args.gripper, vise=args.vise, rest_on="auto", grasp_options=GraspOptions())
+    c2 = _cpu_s()
+    out.update(read_cpu_s=c1 - c0, planning_cpu_s=c2 - c1, plan_cpu_s=c2 - c0)
+
+
 def _staged(args, out: dict) -> None:
     """The planner's stages one by one, as ``plan()`` runs them, with the filter timed on
     at most ``args.cap`` candidates (evenly spread over the candidate list) and projected
@@ -273,6 +304,8 @@ def _child(args) -> int:
             practical_grips=sum(1 for e in (p.grips or ()) if e.practical),
             practical_clamps=sum(1 for e in (p.clamps or ()) if e.practical),
         )
+        if args.cpu:
+            _cpu_split(args, out)
         if args.verify:
             try:
                 from gripselect.sim import verify_plan
@@ -314,9 +347,11 @@ def _env(src: Path | None = None) -> dict:
 
 
 def measure(path: Path, opts, *, units: str | None = None, tracemalloc: bool = False, profile: bool = False,
-            staged: bool = False, cap: int = 0, timeout: float = CHILD_TIMEOUT_S, src: Path | None = None) -> dict:
+            staged: bool = False, cap: int = 0, timeout: float = CHILD_TIMEOUT_S, src: Path | None = None,
+            cpu: bool = False) -> dict:
     """Run the child on one part, in a fresh process with a time limit (``src``: the
-    gripselect sources to measure, default the installed ones)."""
+    gripselect sources to measure, default the installed ones; ``cpu``: also the CPU
+    time of the read and of the planning, measured apart, see _cpu_split)."""
     with tempfile.TemporaryDirectory(prefix="gripselect-speed-") as tmp:
         result = Path(tmp) / "result.json"
         cmd = [sys.executable, __file__, "--_child", "--path", str(path), "--result", str(result),
@@ -329,6 +364,8 @@ def measure(path: Path, opts, *, units: str | None = None, tracemalloc: bool = F
             cmd += ["--profile", str(path)]  # the child reads it as a flag
         if staged:
             cmd += ["--staged", "--cap", str(cap)]
+        if cpu:
+            cmd.append("--cpu")
         if opts.verify:
             cmd.append("--verify")
         env = _env(src)
@@ -611,6 +648,10 @@ def _throughput(src: Path | None, files: list[Path], opts, jobs: int = 2) -> dic
         return doc
 
 
+#: the CPU figures of a part (see _cpu_split)
+_CPU_KEYS = ("read_cpu_s", "planning_cpu_s", "plan_cpu_s")
+
+
 def compare_section(opts) -> dict:
     """Every issue-14 target measured on the baseline tree and on this one, in this run."""
     from gripselect.readers import FORMATS
@@ -633,7 +674,7 @@ def compare_section(opts) -> dict:
                 best: dict = {}
                 for _ in range(max(1, opts.repeat)):
                     for label, src in trees.items():
-                        r = measure(f, opts, src=src, timeout=opts.budget)
+                        r = measure(f, opts, src=src, timeout=opts.budget, cpu=True)
                         if r.get("ok"):
                             # read_part is the read stage and the faces stage (the mesh
                             # and the faces): what plan() does after it is the planning
@@ -641,7 +682,11 @@ def compare_section(opts) -> dict:
                             r["planning_s"] = r["total_s"] - r["read_part_s"]
                         kept = best.get(label)
                         if kept is None or (r.get("ok") and (not kept.get("ok") or r["total_s"] < kept["total_s"])):
-                            best[label] = r
+                            best[label] = {**r, **{k: kept[k] for k in _CPU_KEYS if kept and k in kept}}
+                        # the round of least CPU, kept apart from the fastest wall run
+                        if r.get("plan_cpu_s") is not None and (best[label].get("plan_cpu_s") is None
+                                                                or r["plan_cpu_s"] < best[label]["plan_cpu_s"]):
+                            best[label].update({k: r[k] for k in _CPU_KEYS})
                         print(f"  compare {label}: {f.name}: {r.get('total_s', r.get('error'))}", file=sys.stderr,
                               flush=True)
                 for label in trees:
@@ -674,6 +719,8 @@ def compare_section(opts) -> dict:
         stage_ratios = [(p["total_s"] - p["timings"]["read"]) / p["timings"]["read"] for p in good
                         if p["timings"]["read"] > 0]
         ftc10 = next((p for p in side["parts"] if "nist_ftc_10" in p["path"]), {})
+        cpu = [p for p in good if p.get("plan_cpu_s") is not None]
+        cpu_ratios = [p["planning_cpu_s"] / p["read_cpu_s"] for p in cpu if p["read_cpu_s"] > 0]
         side["summary"] = {
             "measured": len(good), "parts": len(side["parts"]),
             "median_plan_s": statistics.median(p["total_s"] for p in good) if good else None,
@@ -683,6 +730,11 @@ def compare_section(opts) -> dict:
             "median_planning_over_read": statistics.median(ratios) if ratios else None,
             "median_after_read_stage_over_read_stage": statistics.median(stage_ratios) if stage_ratios else None,
             "median_read_part_s": statistics.median(p["read_part_s"] for p in good) if good else None,
+            "median_plan_cpu_s": statistics.median(p["plan_cpu_s"] for p in cpu) if cpu else None,
+            "max_plan_cpu_s": max((p["plan_cpu_s"] for p in cpu), default=None),
+            "sum_plan_cpu_s": sum(p["plan_cpu_s"] for p in cpu) if cpu else None,
+            "median_planning_cpu_over_read_cpu": statistics.median(cpu_ratios) if cpu_ratios else None,
+            "median_read_cpu_s": statistics.median(p["read_cpu_s"] for p in cpu) if cpu else None,
             "import_s": side["startup"]["import_s"], "cube_command_s": side["startup"]["cube_command_s"],
             "boss_plate_s": side["boss_plate"].get("total_s"),
             "boss_plate_candidates": side["boss_plate"].get("candidates"),
@@ -701,6 +753,11 @@ def compare_section(opts) -> dict:
         ("  the same over the read stage alone (tables before Dec 22)", "median_after_read_stage_over_read_stage", "–",
          None),
         ("  median read_part (s)", "median_read_part_s", "–", None),
+        ("median plan, CPU seconds (read included)", "median_plan_cpu_s", "–", None),
+        ("  slowest plan, CPU seconds", "max_plan_cpu_s", "–", None),
+        ("  all parts, CPU seconds", "sum_plan_cpu_s", "–", None),
+        ("  median planning CPU / read_part CPU", "median_planning_cpu_over_read_cpu", "–", None),
+        ("  median read_part, CPU seconds", "median_read_cpu_s", "–", None),
         ("import gripselect (s)", "import_s", "< 0.1", lambda v: v < 0.1),
         ("flat-file cube, whole command (s)", "cube_command_s", "< 0.4", lambda v: v < 0.4),
         (f"boss plate, {out['after']['boss_plate'].get('generated_faces')} faces (s)", "boss_plate_s", "< 10",
@@ -731,9 +788,12 @@ def compare_section(opts) -> dict:
     for pb, pa in zip(out["before"]["parts"], out["after"]["parts"]):
         per.append([Path(pa["path"]).name[:34], pb.get("total_s"), pa.get("total_s"),
                     (pa["total_s"] / pb["total_s"]) if pa.get("total_s") and pb.get("total_s") else None,
+                    pb.get("plan_cpu_s"), pa.get("plan_cpu_s"),
+                    (pa["plan_cpu_s"] / pb["plan_cpu_s"]) if pa.get("plan_cpu_s") and pb.get("plan_cpu_s") else None,
                     pb.get("status", pb.get("error", "")[:20]), pa.get("status", pa.get("error", "")[:20])])
-    _table("per part: plan() seconds (read included, after imports)", ["part", "before", "after", "ratio",
-                                                                        "status before", "status after"], per)
+    _table("per part: plan() seconds, read included, after imports: wall (fastest round) and CPU (least)",
+           ["part", "wall before", "wall after", "ratio", "CPU before", "CPU after", "ratio", "status before",
+            "status after"], per)
     out["targets"] = targets_
     return out
 
@@ -805,6 +865,7 @@ def main(argv=None) -> int:
     ap.add_argument("--result", help=argparse.SUPPRESS)
     ap.add_argument("--tracemalloc", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--staged", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--cpu", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cap", type=int, default=600, help="scaling: filter at most this many candidates per part and "
                     "project the filter's time to all of them (default 600)")
     args = ap.parse_args(argv)
