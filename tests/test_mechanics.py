@@ -71,6 +71,28 @@ def test_limit_surface_pure_cases():
     assert limit_surface_factor(12.0, 80.0, caps) == pytest.approx(1 / math.hypot(12 / 20, 80 / 100), rel=1e-6)
 
 
+def test_limit_surface_factor_searches_one_quadrant_for_the_whole_circle():
+    # λ is the least ratio over the whole circle of directions; the search samples only
+    # 0° to 90°, where the load is largest.  Against a dense search of the whole circle,
+    # on random loads and unequal patches (two ellipses that do not sum to one)
+    rng = np.random.default_rng(7)
+    theta = np.linspace(0.0, 2 * math.pi, 400_001)
+    c, s = np.cos(theta), np.sin(theta)
+    for _ in range(60):
+        f, tau = rng.uniform(0.0, 30.0), rng.uniform(0.0, 400.0) * rng.integers(0, 2)
+        caps = [(rng.uniform(1, 20), rng.uniform(1, 200)) for _ in range(2)]
+        if f <= 0 and tau <= 0:
+            continue
+        h = sum(np.sqrt((fm * c) ** 2 + (mm * s) ** 2) for fm, mm in caps)
+        load = f * c + tau * s
+        dense = float(np.min(np.where(load > 1e-12, h / np.where(load > 1e-12, load, 1.0), np.inf)))
+        assert limit_surface_factor(f, tau, caps) == pytest.approx(dense, rel=1e-6)
+        # the sign of either part of the load does not matter
+        if f > 0 and tau > 0:
+            assert limit_surface_factor(-f, tau, caps) == limit_surface_factor(f, -tau, caps) \
+                == limit_surface_factor(f, tau, caps)
+
+
 PAD = box(-10, -10, 10, 10)
 UP = np.array([0.0, 0.0, 1.0])  # the contact frame's z is up: gravity in the contact plane
 

@@ -130,7 +130,9 @@ def patch_radius(patch) -> float:
 
 
 _THETA = np.linspace(0.0, 2 * math.pi, 721)[:-1]
-_COS, _SIN = np.cos(_THETA), np.sin(_THETA)
+#: the samples searched: the first quadrant's, 0° to 90° (see limit_surface_factor)
+_QUADRANT = _THETA[:181]
+_COS, _SIN = np.cos(_QUADRANT), np.sin(_QUADRANT)
 
 
 def limit_surface_factor(f: float, tau: float, caps: list[tuple[float, float]]) -> float:
@@ -138,10 +140,13 @@ def limit_surface_factor(f: float, tau: float, caps: list[tuple[float, float]]) 
     patches with (force capacity N, torsion capacity N·mm) each.
 
     λ = min over θ of Σ hᵢ(θ) / (f cos θ + |τ| sin θ): sampled every 0.5°, then refined
-    around the best sample (relative error below 1e-6)."""
+    around the best sample (relative error below 1e-6).  Only 0° to 90° is sampled: hᵢ
+    depends on cos² θ and sin² θ alone, and with f, |τ| ≥ 0 the load is largest in the
+    first quadrant, so every other sample's mirror there (π − θ, θ − π, 2π − θ, all
+    samples) has a ratio as low or lower."""
     if f <= 0 and tau <= 0:
         return math.inf
-    tau = abs(tau)
+    f, tau = abs(f), abs(tau)  # λ depends on neither sign (θ → π − θ, θ → −θ)
 
     def ratio(theta):
         c, s = np.cos(theta), np.sin(theta)
@@ -154,7 +159,7 @@ def limit_surface_factor(f: float, tau: float, caps: list[tuple[float, float]]) 
         out[ok] = h[ok] / load[ok]
         return out
 
-    coarse = ratio(_THETA)
+    coarse = ratio(_QUADRANT)
     k = int(np.argmin(coarse))
     step = _THETA[1] - _THETA[0]
     fine = ratio(np.linspace(_THETA[k] - step, _THETA[k] + step, 401))
@@ -216,7 +221,7 @@ def holding(
     tangential = np.hypot(loads[:, 0], loads[:, 2])
     torsion = lever[2] * loads[:, 0] - lever[0] * loads[:, 2]  # (lever × f)·y, N·mm
     # coarse λ for every load at once, then the exact value for the worst one
-    h = np.zeros_like(_THETA)
+    h = np.zeros_like(_QUADRANT)  # (first quadrant only: see limit_surface_factor)
     for fmax, mmax in caps:
         h += np.sqrt((fmax * _COS) ** 2 + (mmax * _SIN) ** 2)
     load = tangential[:, None] * _COS[None, :] + np.abs(torsion)[:, None] * _SIN[None, :]
