@@ -413,3 +413,55 @@ def test_patch_distance_below_settles_on_the_nearest_vertices_when_they_are_near
     touching = (rect(4, 4, 8, 8), clamp[1])
     assert patch_distance(eye, 10.0, grip, eye, 10.0, touching, below=5.0) == 0.0
     assert patch_distance(eye, 10.0, grip, eye, 10.0, touching) == 0.0
+
+
+def test_near_vertices_settles_what_conflict_settles_on_the_nearest_vertices():
+    # three grasp poses against one clamp pose, in the frames of the test above: the
+    # first's nearest vertices are √2 mm from the jaw's (settled); the second's patches
+    # are far (their boxes more than the clearance apart: the full test says so); the
+    # third's patch passes 1 mm from the jaw's, but its vertices are over 20 mm away
+    # (not settled: the full test measures the 1 mm)
+    from types import SimpleNamespace as NS
+
+    from shapely.geometry import box as rect
+
+    from gripselect.handover import near_vertices
+
+    eye = np.eye(4)
+    cand = NS(contact2part=eye, width=10.0)
+    clamp = NS(patches=(rect(5, 1, 9, 3), rect(60, 60, 64, 64)))
+    grasps = [NS(patches=(rect(0, 0, 4, 4), rect(-50, -50, -46, -46))),
+              NS(patches=(rect(100, 100, 104, 104), rect(200, 200, 204, 204))),
+              NS(patches=(rect(-20, 4, 30, 10), rect(-50, -50, -46, -46)))]
+    got = near_vertices(cand, grasps, cand, clamp, clearance=5.0)
+    assert got[0] == pytest.approx(2 ** 0.5, abs=1e-12) and got[1:] == [None, None]
+    assert patch_distance(eye, 10.0, grasps[2].patches, eye, 10.0, clamp.patches, below=5.0) == pytest.approx(1.0)
+
+
+def test_near_vertices_agrees_with_conflict_on_every_pose_pair_of_a_plan():
+    # a 10 × 10 × 40 mm bar upright in the 4.5 in vise: most pose pairs conflict, some
+    # hand over.  Each clamp pose against all grasp poses of each grip, at once: where
+    # near_vertices settles a pair, conflict() (counting only) gives the same conflict;
+    # where it does not, the pair's boxes or nearest vertices are not near (192 pairs,
+    # 162 settled when this was written)
+    from gripselect.handover import HANDOVER_CLEARANCE as C, _gap, _sides, near_vertices, patches_conflict
+
+    p = plan(part_of(box(10, 10, 40)), gripper="robotiq-2f85", vise="orange-vise-ov45-160ss3", rest_on="-z",
+             posing="all")
+    g, v = load_gripper("robotiq-2f85"), load_vise("orange-vise-ov45-160ss3")
+    settled = []
+    for ge in p.grips:
+        for ce in p.clamps:
+            gc, cc = p.candidate(ge.candidate), p.candidate(ce.candidate)
+            for cp in ce.poses:
+                for gp, d in zip(ge.poses, near_vertices(gc, list(ge.poses), cc, cp)):
+                    if d is not None:
+                        assert conflict(gc, gp, cc, cp, g, v, exact=False) == patches_conflict(d, C, False)
+                    else:
+                        a = _sides(np.asarray(gc.contact2part), gc.width, gp.patches)
+                        b = _sides(np.asarray(cc.contact2part), cc.width, cp.patches)
+                        gap = a.vertices[:, None, :] - b.vertices[None, :, :]
+                        assert a.box is None or b.box is None or _gap(a.box, b.box) >= C \
+                            or np.sqrt((gap ** 2).sum(axis=2)).min() >= C
+                    settled.append(d is not None)
+    assert any(settled) and not all(settled), (sum(settled), len(settled))

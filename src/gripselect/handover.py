@@ -31,7 +31,8 @@ import numpy as np
 from .collision import approach_boxes, boxes_collide, gripper_boxes, vise_boxes
 from .geometry import compose, invert, transform_points
 
-__all__ = ["HANDOVER_MODES", "HANDOVER_CLEARANCE", "Conflict", "conflict", "patch_distance", "faces_conflict"]
+__all__ = ["HANDOVER_MODES", "HANDOVER_CLEARANCE", "Conflict", "conflict", "patch_distance", "faces_conflict",
+           "near_vertices", "patches_conflict"]
 
 HANDOVER_MODES = ("geometry", "faces")
 #: default least distance (mm) between a pad's and a jaw's contact patches on the part
@@ -330,6 +331,41 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     return best
 
 
+def patches_conflict(d: float, clearance: float, exact: bool) -> Conflict:
+    """The conflict of patches that come within ``d`` mm of each other, under the
+    hand-over's ``clearance``."""
+    return Conflict("patches", f"the pads come within {d:.1f} mm of the jaws' contact patches on the part "
+                               f"(the hand-over needs {clearance:g} mm)", exact=exact or d <= 0.0)
+
+
+def near_vertices(grip_cand, grasps, clamp_cand, clamp, clearance: float = HANDOVER_CLEARANCE) -> list[float | None]:
+    """For each of several grasp poses of one candidate against one clamp pose: the
+    distance of their patches' nearest two vertices when it settles a ``patches``
+    conflict (what :func:`conflict` with ``exact=False`` finds and reports), else None.
+
+    :func:`patch_distance` settles such a pair from its bounding boxes (nearer than the
+    clearance) and its nearest vertices (nearer still); here the vertices of every
+    grasp pose are measured against the clamp pose's in one array, as a clamp pose is
+    tested against every grasp pose of a candidate (a part with no hand-over has all
+    of its pairs measured)."""
+    clamps = _sides(np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, clamp)
+    out: list[float | None] = [None] * len(grasps)
+    if clamps.box is None or not len(clamps.vertices):
+        return out
+    sides = [_sides(np.asarray(grip_cand.contact2part), grip_cand.width, g.patches, g) for g in grasps]
+    live = [k for k, s in enumerate(sides) if s.box is not None and len(s.vertices) and _gap(s.box, clamps.box) < clearance]
+    if not live:
+        return out
+    points = np.vstack([sides[k].vertices for k in live])
+    gap = points[:, None, :] - clamps.vertices[None, :, :]
+    nearest = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).min(axis=1))
+    starts = np.cumsum([0] + [len(sides[k].vertices) for k in live[:-1]])
+    for k, d in zip(live, np.minimum.reduceat(nearest, starts)):
+        if d < clearance:
+            out[k] = float(d)
+    return out
+
+
 def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: float = HANDOVER_CLEARANCE,
              exact: bool = True) -> Conflict | None:
     """Why this grasp pose cannot hand the part over into this clamp pose, or None.
@@ -344,8 +380,7 @@ def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: floa
                        np.asarray(clamp_cand.contact2part), clamp_cand.width, clamp.patches, at_least=clearance,
                        grip_pose=grasp, clamp_pose=clamp, below=None if exact else clearance)
     if d < clearance:
-        return Conflict("patches", f"the pads come within {d:.1f} mm of the jaws' contact patches on the part "
-                                   f"(the hand-over needs {clearance:g} mm)", exact=exact or d <= 0.0)
+        return patches_conflict(d, clearance, exact)
     jaws = vise_boxes(vise, clamp_cand.width)
     v2p = clamp.vise2part
     stages = (

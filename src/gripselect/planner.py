@@ -185,14 +185,42 @@ class _Handover:
                                                        exact=exact))
         return hit[2]
 
+    def _counted(self, cg, gposes, cc, cp) -> list:
+        """For a clamp pose against every grasp pose: the conflicts that only count
+        (not the first, reported one), settled by their nearest vertices all at once
+        (handover.near_vertices) where they can be, as handover.conflict would settle
+        them one by one (the same distances and messages); None where a pair needs the
+        full test."""
+        from .handover import near_vertices, patches_conflict
+
+        out: list = [None] * len(gposes)
+        todo = []
+        for i, gp in enumerate(gposes):
+            hit = self._cache.get((id(gp), id(cp)))
+            if hit is not None and hit[0] is gp and hit[1] is cp:
+                out[i] = hit  # measured before: kept
+            else:
+                todo.append(i)
+        if len(todo) > 1:
+            for i, d in zip(todo, near_vertices(cg, [gposes[i] for i in todo], cc, cp, self.clearance)):
+                if d is not None:
+                    why = patches_conflict(d, self.clearance, False)
+                    out[i] = self._cache[(id(gposes[i]), id(cp))] = (gposes[i], cp, why)
+        return out
+
     def __call__(self, grip: Evaluation, clamp: Evaluation):
         cg, cc = self.by_id[grip.candidate], self.by_id[clamp.candidate]
         if not grip.poses or not clamp.poses:
             return None, (0 if grip.poses else None), (0 if clamp.poses else None)
         first = None
         for j, cp in enumerate(clamp.poses):
-            for i, gp in enumerate(list(grip.poses) + self.extra.get(grip.candidate, [])):
-                why = self._conflict(cg, gp, cc, cp, exact=first is None)
+            gposes = list(grip.poses) + self.extra.get(grip.candidate, [])
+            counted = None
+            for i, gp in enumerate(gposes):
+                if first is not None and counted is None:
+                    counted = self._counted(cg, gposes, cc, cp)
+                why = counted[i][2] if counted is not None and counted[i] is not None else \
+                    self._conflict(cg, gp, cc, cp, exact=first is None)
                 if why is None:
                     return None, i, j
                 first = first or why
