@@ -11,9 +11,10 @@ fastest run of each side kept, so that a drifting load is not charged to one sid
 prints before, after and their ratio (on a busy machine the ratios, not the absolute
 times, are the figures to read).  Each part's CPU time is measured too, in the same
 child after its timed plan: ``read_part`` (the forked reader's CPU included) and then
-``plan`` of that Part, the least of the rounds.  CPU time does not grow with the other
-work on the machine as wall time does: where the wall rows of the two sides disagree
-with their CPU rows, trust the CPU rows::
+``plan`` of that Part, the least of the rounds.  CPU time grows much less than wall
+time with the other work on the machine, so where the two kinds of rows disagree, the
+CPU rows are the steadier (not noise-free: on this virtual machine one part's CPU time,
+its code unchanged, still moved 1.6× between the sides of one run)::
 
     .venv/bin/python benchmarks/speed.py [--quick] [--baseline REV]
 

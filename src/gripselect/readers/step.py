@@ -418,7 +418,7 @@ def read_cad(
             raise ReadError(f"unknown units {units!r}; expected one of {', '.join(UNIT_MM)}", path=src)
     if not _IN_CHILD and hasattr(os, "fork"):
         if fmt == "step":
-            _early_scan(p, src, max_faces)  # what it asks to isolate is: every file is read in a fork
+            _early_scan(p, src, max_faces)  # a file it would isolate needs nothing more: all are read in a fork
         sniff_cad(p, fmt, src)  # the structural checks, here: no fork for a plainly bad file
         return _in_child(p, fmt=fmt, units=units, solid=solid, tolerances=tolerances, max_faces=max_faces)
     if fmt == "step" and not _IN_CHILD:
