@@ -438,12 +438,13 @@ def test_near_vertices_settles_what_conflict_settles_on_the_nearest_vertices():
     assert patch_distance(eye, 10.0, grasps[2].patches, eye, 10.0, clamp.patches, below=5.0) == pytest.approx(1.0)
 
 
-def test_near_vertices_agrees_with_conflict_on_every_pose_pair_of_a_plan():
+def test_near_vertices_agrees_with_conflict_on_every_pose_pair_of_a_plan(monkeypatch):
     # a 10 × 10 × 40 mm bar upright in the 4.5 in vise: most pose pairs conflict, some
     # hand over.  Each clamp pose against all grasp poses of each grip, at once: where
     # near_vertices settles a pair, conflict() (counting only) gives the same conflict;
     # where it does not, the pair's boxes or nearest vertices are not near (192 pairs,
     # 162 settled when this was written)
+    from gripselect import handover
     from gripselect.handover import HANDOVER_CLEARANCE as C, _gap, _sides, near_vertices, patches_conflict
 
     p = plan(part_of(box(10, 10, 40)), gripper="robotiq-2f85", vise="orange-vise-ov45-160ss3", rest_on="-z",
@@ -454,7 +455,12 @@ def test_near_vertices_agrees_with_conflict_on_every_pose_pair_of_a_plan():
         for ce in p.clamps:
             gc, cc = p.candidate(ge.candidate), p.candidate(ce.candidate)
             for cp in ce.poses:
-                for gp, d in zip(ge.poses, near_vertices(gc, list(ge.poses), cc, cp)):
+                got = near_vertices(gc, list(ge.poses), cc, cp)
+                # measured in groups of poses (to bound the arrays' memory), the same
+                with monkeypatch.context() as m:
+                    m.setattr(handover, "NEAR_VERTICES_PAIRS", 1)
+                    assert near_vertices(gc, list(ge.poses), cc, cp) == got
+                for gp, d in zip(ge.poses, got):
                     if d is not None:
                         assert conflict(gc, gp, cc, cp, g, v, exact=False) == patches_conflict(d, C, False)
                     else:

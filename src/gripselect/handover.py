@@ -354,16 +354,29 @@ def near_vertices(grip_cand, grasps, clamp_cand, clamp, clearance: float = HANDO
         return out
     sides = [_sides(np.asarray(grip_cand.contact2part), grip_cand.width, g.patches, g) for g in grasps]
     live = [k for k, s in enumerate(sides) if s.box is not None and len(s.vertices) and _gap(s.box, clamps.box) < clearance]
-    if not live:
-        return out
-    points = np.vstack([sides[k].vertices for k in live])
-    gap = points[:, None, :] - clamps.vertices[None, :, :]
-    nearest = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).min(axis=1))
-    starts = np.cumsum([0] + [len(sides[k].vertices) for k in live[:-1]])
-    for k, d in zip(live, np.minimum.reduceat(nearest, starts)):
-        if d < clearance:
-            out[k] = float(d)
+    # the grasp poses in groups whose vertex pairs stay under NEAR_VERTICES_PAIRS (curved
+    # patches have hundreds of vertices: one array for all would cost memory, not time)
+    m = len(clamps.vertices)
+    group: list[int] = []
+    size = 0
+    for n, k in enumerate(live):
+        group.append(k)
+        size += len(sides[k].vertices) * m
+        if n + 1 < len(live) and size + len(sides[live[n + 1]].vertices) * m <= NEAR_VERTICES_PAIRS:
+            continue
+        points = np.vstack([sides[g].vertices for g in group])
+        gap = points[:, None, :] - clamps.vertices[None, :, :]
+        nearest = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).min(axis=1))
+        starts = np.cumsum([0] + [len(sides[g].vertices) for g in group[:-1]])
+        for g, d in zip(group, np.minimum.reduceat(nearest, starts)):
+            if d < clearance:
+                out[g] = float(d)
+        group, size = [], 0
     return out
+
+
+#: the most vertex pairs near_vertices measures in one array (3 floats each)
+NEAR_VERTICES_PAIRS = 50_000
 
 
 def conflict(grip_cand, grasp, clamp_cand, clamp, gripper, vise, clearance: float = HANDOVER_CLEARANCE,
