@@ -306,6 +306,8 @@ def _child(args) -> int:
             practical_clamps=sum(1 for e in (p.clamps or ()) if e.practical),
         )
         if args.cpu:
+            # the peak of the timed plan, before the second read and plan raise it
+            out["maxrss_mb"] = _maxrss_mb()
             _cpu_split(args, out)
         if args.verify:
             try:
@@ -331,7 +333,7 @@ def _child(args) -> int:
             out["profile"] = s.getvalue()
     except Exception as exc:
         out.update(ok=False, error=f"{type(exc).__name__}: {exc}")
-    out["maxrss_mb"] = _maxrss_mb()
+    out.setdefault("maxrss_mb", _maxrss_mb())
     Path(args.result).write_text(json.dumps(out))
     return 0
 
