@@ -282,8 +282,7 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     if below is not None and len(grips.vertices) and len(clamps.vertices):
         # the nearest two vertices (points of the patches) bound the least distance from
         # above: nearer than the caller's ``below``, that settles it without measuring
-        gap = grips.vertices[:, None, :] - clamps.vertices[None, :, :]
-        nearest = float(np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).min()))
+        nearest = float(np.sqrt(_nearest_squared(grips.vertices, clamps.vertices).min()))
         if nearest < below:
             return nearest
     g2c = compose(clamps.inverse, grip_c2p)  # grip contact → clamp contact
@@ -331,6 +330,12 @@ def patch_distance(grip_c2p: np.ndarray, grip_width: float, grip_patches, clamp_
     return best
 
 
+def _nearest_squared(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each point of ``a`` (n, 3), its least squared distance to the points of ``b``."""
+    gap = a[:, None, :] - b[None, :, :]
+    return np.einsum("ijk,ijk->ij", gap, gap).min(axis=1)
+
+
 def patches_conflict(d: float, clearance: float, exact: bool) -> Conflict:
     """The conflict of patches that come within ``d`` mm of each other, under the
     hand-over's ``clearance``."""
@@ -364,9 +369,7 @@ def near_vertices(grip_cand, grasps, clamp_cand, clamp, clearance: float = HANDO
         size += len(sides[k].vertices) * m
         if n + 1 < len(live) and size + len(sides[live[n + 1]].vertices) * m <= NEAR_VERTICES_PAIRS:
             continue
-        points = np.vstack([sides[g].vertices for g in group])
-        gap = points[:, None, :] - clamps.vertices[None, :, :]
-        nearest = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).min(axis=1))
+        nearest = np.sqrt(_nearest_squared(np.vstack([sides[g].vertices for g in group]), clamps.vertices))
         starts = np.cumsum([0] + [len(sides[g].vertices) for g in group[:-1]])
         for g, d in zip(group, np.minimum.reduceat(nearest, starts)):
             if d < clearance:
