@@ -178,12 +178,17 @@ class _Handover:
         conflict of a pair of candidates is reported; the others only count."""
         from .handover import conflict
 
-        key = (id(gp), id(cp))
-        hit = self._cache.get(key)
-        if hit is None or hit[0] is not gp or hit[1] is not cp or (exact and hit[2] is not None and not hit[2].exact):
-            hit = self._cache[key] = (gp, cp, conflict(cg, gp, cc, cp, self.gripper, self.vise, self.clearance,
-                                                       exact=exact))
+        hit = self._kept(gp, cp)
+        if hit is None or (exact and hit[2] is not None and not hit[2].exact):
+            hit = self._cache[(id(gp), id(cp))] = (gp, cp, conflict(cg, gp, cc, cp, self.gripper, self.vise,
+                                                                   self.clearance, exact=exact))
         return hit[2]
+
+    def _kept(self, gp, cp):
+        """The kept test of this pose pair, (grasp pose, clamp pose, conflict or None), or
+        None when it was not tested (a key of ids can outlive its poses: checked)."""
+        hit = self._cache.get((id(gp), id(cp)))
+        return hit if hit is not None and hit[0] is gp and hit[1] is cp else None
 
     def _counted(self, cg, gposes, cc, cp) -> list:
         """For a clamp pose against every grasp pose: the conflicts that only count
@@ -196,10 +201,8 @@ class _Handover:
         out: list = [None] * len(gposes)
         todo = []
         for i, gp in enumerate(gposes):
-            hit = self._cache.get((id(gp), id(cp)))
-            if hit is not None and hit[0] is gp and hit[1] is cp:
-                out[i] = hit  # measured before: kept
-            else:
+            out[i] = self._kept(gp, cp)  # measured before: kept
+            if out[i] is None:
                 todo.append(i)
         if len(todo) > 1:
             for i, d in zip(todo, near_vertices(cg, [gposes[i] for i in todo], cc, cp, self.clearance)):
